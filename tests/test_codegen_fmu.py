@@ -7,6 +7,7 @@ import ctypes
 import os
 import shutil
 import subprocess
+import sys
 import zipfile
 
 import numpy as np
@@ -601,3 +602,12 @@ def test_cli_errors_exit_2(folder, tmp_path, capsys):
                  "-o", str(tmp_path / "bad.fmu")]) == 2
     assert "has no C emitter" in capsys.readouterr().err
     assert main(["export-c", graph, "--subsystem", "controller"]) == 2  # -o is required
+
+
+def test_without_fmpy_export_fmu_says_how_to_install_it(folder, tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "fmpy", None)
+    assert main(["export-fmu", str(folder / "loop.yaml"), "--subsystem", "controller",
+                 "-o", str(tmp_path / "x.fmu")]) == 2
+    err = capsys.readouterr().err
+    assert "fmpy package, which is not installed" in err and "servolink[fmu]" in err
+    assert not (tmp_path / "x.fmu").exists()

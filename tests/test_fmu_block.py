@@ -14,6 +14,7 @@ import os
 import re
 import shutil
 import subprocess
+import sys
 import zipfile
 
 import fmpy
@@ -487,3 +488,25 @@ def test_fmu_block_is_in_the_reference():
     from servolink.runtime import registry
     cls = registry.get("FMU")
     assert cls.family == "fmu" and "type: FMU" in cls.doc()
+
+
+def test_without_fmpy_the_block_says_how_to_install_it(acc2, monkeypatch):
+    from servolink.blocks.fmu import fmu_block
+    monkeypatch.setitem(sys.modules, "fmpy", None)  # `import fmpy` now raises ImportError
+    monkeypatch.setattr(fmu_block, "_CACHE", {})
+    with pytest.raises(GraphError, match="fmpy package, which is not installed") as info:
+        make_block("FMU", file=acc2)
+    assert "servolink[fmu]" in (info.value.hint or "")
+
+
+def test_the_thesis_graph_runs_without_fmpy(tmp_path):
+    """fmpy is the `fmu` extra: a Pi venv on apt's numpy 1.x may not have it."""
+    code = ("import sys; sys.modules['fmpy'] = None\n"
+            "from servolink.runtime.cli import main\n"
+            "sys.exit(main(['run', sys.argv[1], '--steps', '3']))")
+    graph = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "graphs",
+                         "red_object_localization.yaml")
+    done = subprocess.run([sys.executable, "-c", code, graph], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "ran 3 ticks" in done.stdout + done.stderr

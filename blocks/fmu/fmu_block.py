@@ -93,7 +93,13 @@ def _describe(block: Block, path: str) -> _Description:
             raise block.error(f"'{path}' is not an FMU (it has no modelDescription.xml)",
                               param="file", hint="an FMU is a zip file with a "
                                                  "modelDescription.xml at its top")
-    from fmpy import read_model_description
+    try:
+        from fmpy import read_model_description
+    except ImportError:
+        raise block.error("the FMU block runs FMUs through the fmpy package, which is not "
+                          "installed", param="file",
+                          hint="install the fmu extra: pip install 'servolink[fmu]' "
+                               "(or pip install fmpy)") from None
     try:
         md = read_model_description(full, validate=False)
     except Exception as exc:  # noqa: BLE001 -- any parse failure is the file's fault

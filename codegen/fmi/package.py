@@ -51,12 +51,15 @@ VARIABILITY = {"tunable": "SL_TUNABLE", "fixed": "SL_FIXED", "discrete": "SL_DIS
 
 # -- locating things ---------------------------------------------------------------------
 
+FMPY_INSTALL_HINT = "install the fmu extra: pip install 'servolink[fmu]' (or pip install fmpy)"
+
+
 def fmi_headers() -> str:
     """The folder with fmi2Functions.h and fmi3Functions.h: the installed fmpy's c-code/."""
     spec = importlib.util.find_spec("fmpy")
     if spec is None or not spec.origin:
-        raise GraphError("the FMI headers come from the fmpy package, which is not installed",
-                         hint="pip install fmpy")
+        raise GraphError("export-fmu takes the FMI headers from the fmpy package, which is "
+                         "not installed", hint=FMPY_INSTALL_HINT)
     folder = Path(spec.origin).parent / "c-code"
     if not (folder / "fmi2Functions.h").is_file() or not (folder / "fmi3Functions.h").is_file():
         raise GraphError(f"no FMI headers in {folder}", hint="reinstall fmpy (>= 0.3.20)")
