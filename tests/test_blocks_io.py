@@ -323,6 +323,7 @@ def test_image_writer_last_only_masks_and_weights(tmp_path):
     mask[1, 2] = True
     weights = np.full((4, 4), 0.5, np.float32)
     simulate(block, [(mask,), (weights,)])
+    block.stop()  # the files are written on the block's own thread; stop waits for them
     assert os.listdir(tmp_path) == ["latest.png"]
     assert (cv2.imread(str(tmp_path / "latest.png"), cv2.IMREAD_UNCHANGED) == 128).all()
     with pytest.raises(GraphError, match="parameter 'pattern'.*fixed file name"):

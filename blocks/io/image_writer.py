@@ -6,6 +6,7 @@ from servolink.runtime.block import Block, In
 from servolink.runtime.params import Param
 
 from . import _common as c
+from .background import BackgroundWriter
 
 
 class ImageWriter(Block):
@@ -21,7 +22,11 @@ class ImageWriter(Block):
     [0, 1] (weights) scaled to 0..255. The folder is created on the first write. Each file
     is encoded in memory and renamed into place, so a reader never sees a half-written
     image and an existing file is replaced only by a complete one; an encoder failure is
-    an error, never a silently missing frame.
+    an error, never a silently missing frame. Encoding and writing run on the block's own
+    thread (a PNG of a noisy 640x480 frame takes 8-27 ms), so a file appears a few
+    milliseconds after its tick; stop() waits for all of them. When the disk falls 8 images
+    behind, the graph waits for it (with last_only, a newer image replaces one still
+    waiting, since it would overwrite it anyway).
 
     Ports: input image. Parameters: folder, pattern, every (hits), first (the first
     file number), last_only. Sample time: inherited (one image per hit of its input's rate,
@@ -32,7 +37,7 @@ class ImageWriter(Block):
 
     family = "io"
     inputs = (In("image", "image", doc="BGR uint8 H x W x 3, gray, mask or weights"),)
-    states = ("_hits", "_written")
+    states = ("_hits", "_numbered")
     folder = Param("str", doc="folder to write to (created if missing)")
     pattern = Param("str", "frame_{:04d}.png",
                     doc="file name, {} is the image number (a fixed name with last_only)")
@@ -61,14 +66,17 @@ class ImageWriter(Block):
         self._mode = c.file_mode()
 
     def start(self):
+        self._close_writer()
         self._hits = 0
-        self._written = 0  # counted when a file is in place, so no number is reused
+        self._numbered = 0  # images handed to the writer: the next file's number
+        self._written = 0  # files in place
         self._reported = 0
+        self._background = BackgroundWriter(self.path)
 
     def _name(self):
         if self.last_only:
             return os.path.join(self._folder, self.pattern)
-        return os.path.join(self._folder, self.pattern.format(self.first + self._written))
+        return os.path.join(self._folder, self.pattern.format(self.first + self._numbered))
 
     def output(self, image):
         if self._hits % self.every:
@@ -78,6 +86,13 @@ class ImageWriter(Block):
             raise self.error(f"{pixels.dtype} pixels cannot be stored in a {self._ext} file",
                              param="pattern", hint="use .png or .tif for 16-bit images")
         name = self._name()
+        self._numbered += 1
+        # a copy: the writer reads it after this tick, when the producer may reuse its array
+        pixels = pixels.copy()
+        self._background.submit(lambda: self._write(name, pixels), replace=self.last_only)
+
+    def _write(self, name, pixels):
+        """On the writer thread: encode in memory, then write and rename into place."""
         folder = os.path.dirname(name)
         try:
             ok, data = cv2.imencode(self._ext, pixels)
@@ -106,10 +121,26 @@ class ImageWriter(Block):
             raise self.error(f"cannot write {name}: {exc.strerror or exc}", param="folder",
                              hint="give a writable folder with free space") from None
 
+    def flush(self):
+        """Wait until every image handed over so far is on disk (raises a write error)."""
+        if getattr(self, "_background", None) is not None:
+            self._background.flush()
+
+    def _close_writer(self):
+        background, self._background = getattr(self, "_background", None), None
+        if background is not None:
+            background.close()
+
     def update(self, image):
         self._hits += 1
 
     def stop(self):
+        try:
+            self._close_writer()
+        finally:
+            self._report_written()
+
+    def _report_written(self):
         reported = getattr(self, "_reported", 0)
         written = getattr(self, "_written", 0)
         if written > reported and not self.last_only:

@@ -24,6 +24,7 @@ from servolink.runtime.errors import GraphError
 from servolink.runtime.params import Param
 
 from . import _common as c
+from .background import BackgroundWriter
 
 MANIFEST = "recording.yaml"
 FORMAT = 1
@@ -67,7 +68,8 @@ class RecordTap(Block):
     """The recorder `--record` puts beside each image source (not a block type to use).
 
     Its inputs are every output of the source; each hit writes the image outputs as
-    lossless PNGs, keeps the other outputs for values.npz and adds a timestamps.csv row.
+    lossless PNGs (on the block's own thread, off the tick), keeps the other outputs for
+    values.npz and adds a timestamps.csv row.
     """
 
     family = "io"
@@ -87,6 +89,8 @@ class RecordTap(Block):
 
     def start(self):
         self._hits = 0
+        if getattr(self, "_background", None) is None:
+            self._background = BackgroundWriter(self.path)
 
     def output(self, *values):
         hit = self._hits
@@ -104,15 +108,24 @@ class RecordTap(Block):
             raise self.error(f"output '{name}' is {kind}, which PNG cannot keep exactly",
                              hint="recordable images are uint8 or uint16")
         file = os.path.join(self.folder, FRAME_PATTERN.format(port=name).format(hit))
-        if not cv2.imwrite(file, image, [cv2.IMWRITE_PNG_COMPRESSION, 1]):
-            raise self.error(f"cannot write {file}")
+        pixels = image.copy()  # written after this tick, when the source may reuse its array
+
+        def write():
+            if not cv2.imwrite(file, pixels, [cv2.IMWRITE_PNG_COMPRESSION, 1]):
+                raise self.error(f"cannot write {file}")
+        self._background.submit(write)
 
     def update(self, *values):
         self._hits += 1
 
     def stop(self):
-        if getattr(self, "_times", None) is not None and not self._times.closed:
-            self._times.close()
+        background, self._background = getattr(self, "_background", None), None
+        try:
+            if background is not None:
+                background.close()
+        finally:
+            if getattr(self, "_times", None) is not None and not self._times.closed:
+                self._times.close()
 
     def hits(self):
         return self._hits if hasattr(self, "_hits") else 0

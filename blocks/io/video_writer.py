@@ -7,6 +7,7 @@ from servolink.runtime.block import Block, In
 from servolink.runtime.params import Param
 
 from . import _common as c
+from .background import BackgroundWriter
 
 # Default codec (fourcc) per container; all available in opencv-python-headless's FFmpeg.
 DEFAULT_CODECS = {".mp4": "mp4v", ".m4v": "mp4v", ".mov": "mp4v", ".avi": "MJPG",
@@ -158,6 +159,7 @@ class VideoWriter(Block):
         self._writer = writer
         self._size = frame.shape[:2]
         self._frames = 0
+        self._background = BackgroundWriter(self.path)
 
     def output(self, frame):
         image = c.to_uint8(self, frame, "frame")
@@ -180,7 +182,9 @@ class VideoWriter(Block):
         if self._pad != (0, 0):
             image = cv2.copyMakeBorder(image, 0, self._pad[0], 0, self._pad[1],
                                        cv2.BORDER_CONSTANT, value=(0, 0, 0))
-        self._writer.write(image)
+        # encoded on the block's thread; a copy, since the producer may reuse its array
+        writer, frame_copy = self._writer, image.copy()
+        self._background.submit(lambda: writer.write(frame_copy))
         self._frames += 1
 
     def _close(self):
@@ -188,8 +192,12 @@ class VideoWriter(Block):
         if writer is None:
             return None
         self._writer = None
-        writer.release()
-        os.replace(self._partial, self._final)
+        background, self._background = self._background, None
+        try:
+            background.close()
+        finally:
+            writer.release()
+            os.replace(self._partial, self._final)
         self._parts += 1
         return self._final
 
