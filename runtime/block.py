@@ -168,6 +168,13 @@ class Block:
     def params_changed(self, names: set[str]) -> None:
         """Recompute anything derived from parameters, after a tuning commit."""
 
+    def stats(self) -> dict[str, Any] | None:
+        """A device's counters since start (frames, faults, reconnects, ...), as a flat
+        dict of numbers, strings and booleans; the run's statistics list every block that
+        overrides it (the real-time summary, the tuning API's /api/stats). Called from
+        other threads than the scheduler's, so it must only read."""
+        return None
+
     # -- services -------------------------------------------------------------------
     @property
     def time(self) -> float:

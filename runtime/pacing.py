@@ -28,10 +28,43 @@ from typing import Any
 
 import numpy as np
 
+from .block import Block
 from .scheduler import Simulator
 
 IDLE, RUNNING, PAUSED, STOPPED = "idle", "running", "paused", "stopped"
 SERIES = ("@run.tick_time", "@run.lateness", "@run.overruns")
+
+
+def _plain(value: Any) -> Any:
+    """A counter as JSON takes it: numbers, strings, booleans, None (NaN as None)."""
+    if isinstance(value, (bool, str)) or value is None:
+        return value
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    return str(value)
+
+
+class Window:
+    """The last `size` values of a series, in a float64 ring: 8 bytes a value where a
+    deque of Python floats takes about 32, so a long real-time run's statistics stay
+    small. Order is not kept once it wraps (medians and percentiles do not need it)."""
+
+    def __init__(self, size: int):
+        self._data = np.zeros(size)  # calloc: pages become resident only as they fill
+        self._count = 0
+
+    def append(self, value: float) -> None:
+        self._data[self._count % self._data.size] = value
+        self._count += 1
+
+    def __len__(self) -> int:
+        return min(self._count, self._data.size)
+
+    def __array__(self, dtype: Any = None, copy: Any = None) -> np.ndarray:
+        values = self._data[:len(self)].copy()
+        return values if dtype is None else values.astype(dtype)
 
 
 class TickStats:
@@ -45,17 +78,20 @@ class TickStats:
         self.tasks = list(model.tasks)
         self.periods = [float(t.period * model.base_period) for t in self.tasks]
         self.offsets = [float(t.offset * model.base_period) for t in self.tasks]
-        self.times = [deque(maxlen=window) for _ in self.tasks]
+        self.times = [Window(window) for _ in self.tasks]
         self.overruns = [0] * len(self.tasks)
         self.skipped = 0  # releases skipped after overruns
         self.ticks = 0
-        self.lateness: deque[float] = deque(maxlen=window)  # release -> tick start, s
+        self.lateness = Window(window)  # release -> tick start, s
         self.max_lateness = 0.0
         self._late = 0.0
         # keep_series(): per-tick values for the log's @run.* pseudo-signals
         self.series: dict[str, tuple[list[int], list[Any]]] | None = None
         self._stamps: deque[float] = deque(maxlen=50)
         self._lock = threading.Lock()
+        # the blocks that report device counters (cameras, serial links), by path
+        self.devices = {cb.path: cb.block for cb in model.blocks
+                        if type(cb.block).stats is not Block.stats}
 
     def keep_series(self) -> None:
         """Record @run.tick_time, @run.lateness (s) and @run.overruns (per rate, fastest
@@ -110,7 +146,23 @@ class TickStats:
             lines.append(f"  lateness median {np.median(late) * 1e3:.3f} ms, p99 "
                          f"{np.percentile(late, 99) * 1e3:.3f} ms, max "
                          f"{self.max_lateness * 1e3:.3f} ms")
+        for path, counters in self.device_stats().items():
+            text = ", ".join(f"{name} {value}" for name, value in counters.items()
+                             if value is not None and value != "")
+            lines.append(f"  {path}: {text}")
         return "\n".join(lines)
+
+    def device_stats(self) -> dict[str, dict[str, Any]]:
+        """Each device block's counters (Block.stats()), by path; a block whose stats()
+        fails is listed with the failure instead of hiding the others."""
+        report = {}
+        for path, block in self.devices.items():
+            try:
+                counters = block.stats() or {}
+            except Exception as exc:  # noqa: BLE001 -- a report must not end the run
+                counters = {"stats_error": f"{type(exc).__name__}: {exc}"}
+            report[path] = {str(k): _plain(v) for k, v in counters.items()}
+        return report
 
     def overrun(self, k: int, skipped: int = 0) -> None:
         with self._lock:

@@ -225,3 +225,14 @@ def test_sigterm_stops_a_realtime_run_cleanly(tmp_path):
     while capture.read()[0]:
         frames += 1
     assert frames >= 5
+
+
+def test_statistics_window_keeps_the_last_values_in_a_ring():
+    from servolink.runtime.pacing import Window
+    window = Window(3)
+    assert len(window) == 0 and np.array(window).shape == (0,)
+    for value in (1.0, 2.0, 3.0, 4.0, 5.0):
+        window.append(value)
+    assert len(window) == 3
+    assert sorted(np.array(window, dtype=float)) == [3.0, 4.0, 5.0]
+    assert np.median(window) == 4.0

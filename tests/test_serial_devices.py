@@ -13,6 +13,7 @@ import pytest
 from servolink.runtime import registry
 from servolink.runtime.compiler import compile_file
 from servolink.runtime.errors import GraphError
+from servolink.runtime.pacing import TickStats
 from servolink.runtime.sampletime import Rate, exact
 from servolink.runtime.scheduler import RunError, Simulator
 from servolink.runtime.testing import _Clock
@@ -230,6 +231,10 @@ def test_peer_disappears_and_comes_back_graph_keeps_ticking_and_reconnects(
     assert run_until(sim, lambda: not servo.stats()["connected"])  # the graph keeps ticking
     down = servo.stats()
     assert down["state"] == "down" and down["faults"] == 1 and down["last_error"]
+    run_stats = TickStats(sim)  # what --mode realtime prints and /api/stats serves
+    assert list(run_stats.device_stats()) == ["servo"]
+    assert run_stats.device_stats()["servo"]["faults"] == 1
+    assert run_stats.device_stats()["servo"]["connected"] is False
     sim.advance(5)  # still ticking while the port is gone (the symlink dangles)
     second = peers(link=port)
     assert run_until(sim, lambda: servo.stats()["connected"])
@@ -238,6 +243,10 @@ def test_peer_disappears_and_comes_back_graph_keeps_ticking_and_reconnects(
     stats = servo.stats()
     assert stats["reconnects"] == 1 and stats["opens"] == 2 and stats["down_s"] > 0
     sim.stop()
+    summary = run_stats.summary()  # after stop: the closed link's last counters
+    servo_line = next(line for line in summary.splitlines() if line.startswith("  servo: "))
+    assert "faults 1," in servo_line and "reconnects 1," in servo_line
+    assert "opens 2," in servo_line
     # The new peer gets the latest angle (resent on reconnection), then each new one.
     last = f"{(ticks - 1) * 0.01:.2f}\n".encode()
     assert second.wait_for(last).endswith(last)

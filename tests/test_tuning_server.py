@@ -404,6 +404,33 @@ def test_stats_fields(thesis):
     fast = stats["rates"][0]
     assert 0 < fast["median_ms"] <= fast["p99_ms"] and fast["overruns"] >= 0
     assert stats["version"] == thesis.sim.version
+    assert stats["devices"] == {}  # the synthetic rig is no device
+
+
+def test_stats_list_each_device_with_its_counters(write_graph):
+    live = Live(compile_file(write_graph("""
+        servolink: 1
+        rate: 0.01
+        blocks:
+          t: {type: Clock}
+          servo: {type: ServoSerial, params: {port: "loop://", template: "{angle:.2f}\\n"}}
+        links:
+          - t.y -> servo.angle_deg
+        """)))
+    try:
+        _wait_tick(live, 5)
+        deadline = time.monotonic() + 5
+        while time.monotonic() < deadline:
+            status, stats = live.request("/api/stats")
+            if stats["devices"]["servo"]["commands"] >= 1:
+                break
+            time.sleep(0.02)
+        servo = stats["devices"]["servo"]
+        assert servo["url"] == "loop://" and servo["connected"] is True
+        assert servo["state"] == "up" and servo["faults"] == 0 and servo["commands"] >= 1
+        assert servo["bytes_written"] >= 5  # at least one "0.00\n"
+    finally:
+        live.close()
 
 
 # ------------------------------------------------------------------------ run control

@@ -362,15 +362,18 @@ class SerialBlock(Block):
 
     def stats(self) -> dict[str, Any]:
         """The link's statistics (state, faults, reconnects, commands, ...)."""
-        return self._link.stats() if self._link is not None else {"url": self.port,
-                                                                 "state": "closed"}
+        if self._link is not None:
+            return self._link.stats()
+        # after stop: the closed link's last counters, for the end-of-run report
+        return dict(getattr(self, "_last_stats", None) or {"url": self.port,
+                                                             "state": "closed"})
 
     def _close_link(self) -> None:
         link, self._link = self._link, None
         if link is None:
             return
         link.close()
-        s = link.stats()
+        s = self._last_stats = link.stats()
         if s["faults"]:
             self.warn(f"serial port '{self.port}': {s['faults']} faults, {s['reconnects']} "
                       f"reconnections, down {s['down_s']:.1f} s, {s['dropped']} commands "

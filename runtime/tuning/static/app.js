@@ -871,6 +871,7 @@
         el("td", {text: r.median_ms === null || r.median_ms === undefined ? "–" : `${r.median_ms.toFixed(2)} ms`}),
         el("td", {text: r.p99_ms === null || r.p99_ms === undefined ? "–" : `${r.p99_ms.toFixed(2)} ms`}),
         el("td", {class: "num-cell", text: r.overruns ?? "–"}))));
+      showDevices(s.devices || {});
       if (state.version !== null && s.version !== state.version && !outbox.pending.size && !outbox.inFlight) {
         state.version = s.version;
         refreshValues();  // someone else (the CLI, another page) changed parameters
@@ -884,6 +885,24 @@
                                 : `Lost the server: ${exc.message}`);
     }
     setTimeout(pollStats, STATS_MS);
+  }
+
+  // Cameras and serial links: up or down, and their counters (frames, losses, faults ...).
+  function showDevices(devices) {
+    const paths = Object.keys(devices);
+    const table = $("#devices-table");
+    table.hidden = paths.length === 0;
+    table.querySelector("tbody").replaceChildren(...paths.map((path) => {
+      const d = devices[path];
+      const up = d.connected !== undefined ? d.connected : d.state === "up";
+      const counters = Object.entries(d)
+        .filter(([k, v]) => !["connected", "state", "url"].includes(k) && v !== null && v !== "")
+        .map(([k, v]) => `${k} ${typeof v === "number" && !Number.isInteger(v) ? v.toFixed(2) : v}`);
+      return el("tr", {class: up ? "" : "overrun"},
+        el("td", {text: path}),
+        el("td", {class: "num-cell", text: up ? "up" : (d.state || "down")}),
+        el("td", {text: counters.join(", ")}));
+    }));
   }
 
   let stopArmed = null;
