@@ -491,9 +491,9 @@ def test_fmu_block_is_in_the_reference():
 
 
 def test_without_fmpy_the_block_says_how_to_install_it(acc2, monkeypatch):
-    from servolink.blocks.fmu import fmu_block
+    from servolink.blocks.fmu import description
     monkeypatch.setitem(sys.modules, "fmpy", None)  # `import fmpy` now raises ImportError
-    monkeypatch.setattr(fmu_block, "_CACHE", {})
+    monkeypatch.setattr(description, "_CACHE", {})
     with pytest.raises(GraphError, match="fmpy package, which is not installed") as info:
         make_block("FMU", file=acc2)
     assert "servolink[fmu]" in (info.value.hint or "")

@@ -3,135 +3,14 @@ from __future__ import annotations
 
 import ctypes
 import os
-import re
 import shutil
-import zipfile
-from dataclasses import dataclass
 from typing import Any
 
 from servolink.runtime.block import Block, In, Out
 from servolink.runtime.errors import suggest
 from servolink.runtime.params import Param
 
-_IDENT = re.compile(r"[^A-Za-z0-9_]")
-
-# FMI type -> (Python converter, setter/getter suffix for fmpy's low-level calls)
-_FMI2_TYPES = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer",
-               "Boolean": "Boolean"}
-_FMI3_TYPES = {"Float64": "Float64", "Float32": "Float32", "Int8": "Int8", "UInt8": "UInt8",
-               "Int16": "Int16", "UInt16": "UInt16", "Int32": "Int32", "UInt32": "UInt32",
-               "Int64": "Int64", "UInt64": "UInt64", "Enumeration": "Int64",
-               "Boolean": "Boolean"}
-
-
-def port_name(variable: str) -> str:
-    """The port name of an FMU variable: every character that is not a letter, digit or
-    underscore becomes '_' ('der(x)' -> 'der_x_'); a leading digit gets a '_' before it."""
-    name = _IDENT.sub("_", variable)
-    return "_" + name if name[:1].isdigit() else name
-
-
-@dataclass(frozen=True)
-class _Var:
-    name: str
-    vr: int
-    type: str
-    causality: str
-    variability: str
-    start: Any
-    shape: bool  # an FMI 3 array variable
-
-
-@dataclass(frozen=True)
-class _Description:
-    fmi: int  # 2 or 3
-    guid: str
-    identifier: str
-    model_name: str
-    variables: dict[str, _Var]
-    inputs: tuple[str, ...]
-    outputs: tuple[str, ...]
-    step_size: float | None  # defaultExperiment stepSize
-
-
-_CACHE: dict[tuple[str, float, int], _Description] = {}
-
-
-def _start_value(var: Any) -> Any:
-    text = var.start
-    if text is None:
-        return None
-    if var.type in ("Boolean",):
-        return str(text).strip().lower() in ("true", "1")
-    try:
-        value = float(text)
-    except (TypeError, ValueError):
-        return text
-    return int(value) if var.type not in ("Real", "Float64", "Float32") else value
-
-
-def _describe(block: Block, path: str) -> _Description:
-    """Read (once per file version) what the block needs of the model description."""
-    full = os.path.abspath(os.path.expanduser(path))
-    if not os.path.exists(full):
-        raise block.error(f"file '{path}' does not exist", param="file",
-                          hint="give the path of a .fmu file; relative paths are relative "
-                               f"to the current directory ({os.getcwd()})")
-    if os.path.isdir(full):
-        raise block.error(f"'{path}' is a folder, not an FMU", param="file",
-                          hint="give the .fmu file itself (a zip archive)")
-    stat = os.stat(full)
-    key = (full, stat.st_mtime, stat.st_size)
-    cached = _CACHE.get(key)
-    if cached is not None:
-        return cached
-    if not zipfile.is_zipfile(full):
-        raise block.error(f"'{path}' is not an FMU (not a zip archive)", param="file",
-                          hint="an FMU is a zip file with a modelDescription.xml")
-    with zipfile.ZipFile(full) as archive:
-        if "modelDescription.xml" not in archive.namelist():
-            raise block.error(f"'{path}' is not an FMU (it has no modelDescription.xml)",
-                              param="file", hint="an FMU is a zip file with a "
-                                                 "modelDescription.xml at its top")
-    try:
-        from fmpy import read_model_description
-    except ImportError:
-        raise block.error("the FMU block runs FMUs through the fmpy package, which is not "
-                          "installed", param="file",
-                          hint="install the fmu extra: pip install 'servolink[fmu]' "
-                               "(or pip install fmpy)") from None
-    try:
-        md = read_model_description(full, validate=False)
-    except Exception as exc:  # noqa: BLE001 -- any parse failure is the file's fault
-        raise block.error(f"cannot read the model description of '{path}': "
-                          f"{type(exc).__name__}: {exc}", param="file") from None
-    version = md.fmiVersion or "?"
-    major = version.split(".")[0]
-    if major not in ("2", "3"):
-        raise block.error(f"'{path}' is an FMI {version} FMU; the FMU block runs FMI 2.0 "
-                          "and 3.0", param="file", hint="export it for FMI 2.0 or 3.0")
-    if md.coSimulation is None:
-        kinds = [k for k, v in (("model exchange", md.modelExchange),
-                                ("scheduled execution", getattr(md, "scheduledExecution",
-                                                                None))) if v is not None]
-        raise block.error(f"'{path}' is not a co-simulation FMU (it offers "
-                          f"{' and '.join(kinds) or 'no interface'})", param="file",
-                          hint="export the model as a co-simulation FMU")
-    fmi = int(major)
-    variables = {}
-    for v in md.modelVariables:
-        variables[v.name] = _Var(v.name, v.valueReference, v.type, v.causality or "local",
-                                 v.variability or "continuous", _start_value(v),
-                                 bool(getattr(v, "dimensions", None)))
-    inputs = tuple(v.name for v in md.modelVariables if v.causality == "input")
-    outputs = tuple(v.name for v in md.modelVariables if v.causality == "output")
-    step = md.defaultExperiment.stepSize if md.defaultExperiment is not None else None
-    desc = _Description(fmi=fmi, guid=md.guid if fmi == 2 else md.instantiationToken,
-                        identifier=md.coSimulation.modelIdentifier,
-                        model_name=md.modelName or "", variables=variables, inputs=inputs,
-                        outputs=outputs, step_size=float(step) if step else None)
-    _CACHE[key] = desc
-    return desc
+from .description import FMI2_TYPES, FMI3_TYPES, Description, describe, port_name
 
 
 class _Group:
@@ -235,8 +114,8 @@ class FMU(Block):
     logging = Param("bool", False, doc="FMU debug logging, printed to standard error")
 
     # -- configuration --------------------------------------------------------------------
-    def _desc(self) -> _Description:
-        return _describe(self, self.file)
+    def _desc(self) -> Description:
+        return describe(self, self.file)
 
     def _chosen(self, which: str) -> tuple[str, ...]:
         desc = self._desc()
@@ -258,7 +137,7 @@ class FMU(Block):
                                      hint=suggest(name, available, f"one of its {which}s")
                                      or f"its {which}s: {', '.join(available) or 'none'}")
             names = tuple(given)
-        types = _FMI2_TYPES if desc.fmi == 2 else _FMI3_TYPES
+        types = FMI2_TYPES if desc.fmi == 2 else FMI3_TYPES
         for name in names:
             var = desc.variables[name]
             if var.type not in types or var.shape:
@@ -294,7 +173,7 @@ class FMU(Block):
             raise self.error("must be a mapping {variable name: value}", param="parameters",
                              hint="for example {pid.P: 0.3}")
         names = [n for n, v in desc.variables.items() if v.causality == "parameter"]
-        types = _FMI2_TYPES if desc.fmi == 2 else _FMI3_TYPES
+        types = FMI2_TYPES if desc.fmi == 2 else FMI3_TYPES
         for name, value in self.parameters.items():
             var = desc.variables.get(name)
             if var is None or var.causality != "parameter":
@@ -368,7 +247,7 @@ class FMU(Block):
             import sys
             print(f"{self.path}: FMU: {line}", file=sys.stderr)
 
-    def _instantiate(self, desc: _Description) -> None:
+    def _instantiate(self, desc: Description) -> None:
         self._phase = "instantiate"
         name = self.path
         if desc.fmi == 2:
@@ -414,7 +293,7 @@ class FMU(Block):
                                ctypes.byref(self._last_t))
         self._applied = dict(self.parameters)
         self._phase = "step"
-        types = _FMI2_TYPES if desc.fmi == 2 else _FMI3_TYPES
+        types = FMI2_TYPES if desc.fmi == 2 else FMI3_TYPES
 
         def groups(names):
             by_type: dict[str, list[int]] = {}
@@ -445,7 +324,7 @@ class FMU(Block):
                           "Enumeration": fmu.setInteger, "Boolean": fmu.setBoolean,
                           "String": fmu.setString}[var.type]
             else:
-                kind = _FMI3_TYPES.get(var.type, var.type)
+                kind = FMI3_TYPES.get(var.type, var.type)
                 setter = getattr(fmu, f"set{kind}")
             if var.type == "String":
                 value = str(value)
