@@ -81,7 +81,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         from .tuning import require_aiohttp
         require_aiohttp()
     if args.params:
-        from .tuning.save import load_params_file
+        from .tuning.params_file import load_params_file
     overrides = load_params_file(args.params) if args.params else {}
     overrides.update(_parse_sets(args.set))  # --set wins over --params
     if args.record or args.replay:  # the graph rewritten (runtime/recording.py)

@@ -29,101 +29,20 @@ file is kept as FILE.bak and the new one replaces it atomically.
 """
 from __future__ import annotations
 
-import json
-import math
 import os
-import re
 import shutil
 import tempfile
 from typing import Any
 
-import numpy as np
 import yaml
 
 from .. import yamldoc
 from ..compiler import compile_file
 from ..errors import GraphError, suggest
 from ..workspace import NAME_IN_TEXT
+from .yaml_values import flow, plain, same
 
-__all__ = ["save_tuned", "load_params_file", "write_params_file", "flow"]
-
-_RESOLVER = yaml.resolver.Resolver()  # how PyYAML's safe loader types a plain scalar
-_PLAIN_STRING = re.compile(r"[A-Za-z_][A-Za-z0-9_./+-]*\Z")
-
-
-# -- values as YAML text ----------------------------------------------------------------
-def plain(value: Any) -> Any:
-    """Numpy arrays and scalars, tuples and yamldoc containers as plain Python data."""
-    if isinstance(value, np.ndarray):
-        return plain(value.tolist())
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, (list, tuple)):
-        return [plain(v) for v in value]
-    if isinstance(value, dict):
-        return {k: plain(v) for k, v in value.items()}
-    return value
-
-
-def same(a: Any, b: Any) -> bool:
-    """Equal as graph values: 2 == 2.0, NaN == NaN, True != 1, lists and tuples alike."""
-    a, b = plain(a), plain(b)
-    if isinstance(a, list) and isinstance(b, list):
-        return len(a) == len(b) and all(same(x, y) for x, y in zip(a, b))
-    if isinstance(a, dict) and isinstance(b, dict):
-        return a.keys() == b.keys() and all(same(a[k], b[k]) for k in a)
-    if isinstance(a, bool) or isinstance(b, bool):
-        return type(a) is type(b) and a == b
-    if isinstance(a, (int, float)) and isinstance(b, (int, float)):
-        return a == b or (math.isnan(a) and math.isnan(b))
-    return type(a) is type(b) and a == b
-
-
-def _float(value: float) -> str:
-    if math.isnan(value):
-        return ".nan"
-    if math.isinf(value):
-        return ".inf" if value > 0 else "-.inf"
-    text = repr(value)
-    mantissa, e, exponent = text.partition("e")
-    if e and "." not in mantissa:  # YAML 1.1 (PyYAML) reads 1e-05 as a string
-        text = f"{mantissa}.0e{exponent}"
-    return text
-
-
-def _string(value: str) -> str:
-    if value.startswith("$"):
-        value = "$" + value  # '$$' is a literal dollar sign, not a reference
-    elif "$" in value:
-        raise GraphError(f"the string {value!r:.60} cannot be written in a graph file",
-                         hint="a '$' inside a string starts a workspace reference; only a "
-                              "leading '$' can be escaped (as '$$')")
-    if _PLAIN_STRING.match(value) and _RESOLVER.resolve(
-            yaml.ScalarNode, value, (True, False)) == "tag:yaml.org,2002:str":
-        return value
-    return json.dumps(value, ensure_ascii=False)  # a JSON string is a YAML double-quoted one
-
-
-def flow(value: Any) -> str:
-    """A value as one line of YAML in flow style: `[120, 255]`, `0.05`, `"a b"`."""
-    value = plain(value)
-    if value is None:
-        return "null"
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return repr(value)
-    if isinstance(value, float):
-        return _float(value)
-    if isinstance(value, str):
-        return _string(value)
-    if isinstance(value, list):
-        return "[" + ", ".join(flow(v) for v in value) + "]"
-    if isinstance(value, dict):
-        return "{" + ", ".join(f"{flow(str(k))}: {flow(v)}" for k, v in value.items()) + "}"
-    raise GraphError(f"a value of type {type(value).__name__} cannot be written in a graph "
-                     "file", hint="numbers, true/false, strings, lists and mappings")
-
+__all__ = ["save_tuned"]
 
 # -- the edit plan ----------------------------------------------------------------------
 class _Refused(GraphError):
@@ -503,41 +422,3 @@ def save_tuned(model, graph_file: str | None = None,
         if os.path.exists(temp):
             os.unlink(temp)
     return {"file": graph_file, "backup": backup, "changed": changed}
-
-
-# -- parameter files --------------------------------------------------------------------
-def load_params_file(path: str) -> dict[str, Any]:
-    """Read a `--params FILE`: a YAML mapping of full names to values."""
-    doc = yamldoc.load_file(path)
-    if doc is None:
-        return {}
-    if not isinstance(doc, yamldoc.Map):
-        raise GraphError("a parameter file must be a mapping of full names to values",
-                         file=yamldoc.shown_path(path), line=getattr(doc, "line", 1) or 1,
-                         hint="for example 'detect_left.sat: [120, 255]' on each line")
-    values = {}
-    for name, value in doc.items():
-        if not isinstance(name, str) or not name.strip():
-            raise GraphError(f"{name!r} is not a parameter name", file=doc.file,
-                             line=doc.line_of(name),
-                             hint="'block.param' or a workspace parameter name")
-        values[name] = plain(value)
-    return values
-
-
-def write_params_file(path: str, values: dict[str, Any]) -> str:
-    """Write `values` (full name -> value) as a parameter file, atomically."""
-    lines = ["# servolink parameter set: servolink run GRAPH --params FILE"]
-    lines += [f"{flow(str(name))}: {flow(value)}" for name, value in values.items()]
-    text = "\n".join(lines) + "\n"
-    folder = os.path.dirname(os.path.abspath(path))
-    handle, temp = tempfile.mkstemp(prefix="." + os.path.basename(path) + ".",
-                                    suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8") as out:
-            out.write(text)
-        os.replace(temp, path)
-    finally:
-        if os.path.exists(temp):
-            os.unlink(temp)
-    return path
