@@ -18,11 +18,14 @@ its maximum after the warm-up, and the growth = (max after warm-up) - (at warm-u
 Overruns are reported in all and after the warm-up (the first ticks generate code and
 warm caches). Goal (issue 6): no overruns after the warm-up while the machine is idle,
 growth <= 5 MB. Exit status 1 if either fails.
-`--tasking multi` soaks the multi-tasking runtime instead.
+`--tasking multi` soaks the multi-tasking runtime instead. `--explain MS` says, for each
+tick slower than MS milliseconds, which block calls took more than MS/2 and which garbage
+collections ran in it (the block calls are timed, which costs about 1 us a call).
 """
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import sys
 import tempfile
@@ -64,6 +67,62 @@ def soak_graph(folder: str, width: int, height: int) -> str:
     return path
 
 
+class SlowTickExplainer:
+    """Attributes slow ticks: block calls over half the threshold, and GC passes."""
+
+    def __init__(self, model, threshold_s: float):
+        self.threshold = threshold_s
+        self.calls: list[tuple[float, float, str]] = []  # (start, duration, block.phase)
+        self.collections: list[tuple[float, float, int]] = []  # (start, duration, gen)
+        self.slow: list[tuple[int, float, float]] = []  # (tick, start, duration)
+        self._gc_start = 0.0
+        for cb in model.blocks:
+            for phase in ("output", "update"):
+                setattr(cb.block, phase, self._timed(f"{cb.path}.{phase}",
+                                                     getattr(cb.block, phase)))
+        gc.callbacks.append(self._gc)
+
+    def _timed(self, name, fn):
+        clock, half, calls = time.perf_counter, self.threshold / 2, self.calls
+
+        def timed(*args):
+            start = clock()
+            result = fn(*args)
+            took = clock() - start
+            if took > half:
+                calls.append((start, took, name))
+            return result
+        return timed
+
+    def _gc(self, phase, info):
+        now = time.perf_counter()
+        if phase == "start":
+            self._gc_start = now
+        elif now - self._gc_start > 0.001 or info["generation"] == 2:
+            self.collections.append((self._gc_start, now - self._gc_start,
+                                     info["generation"]))
+
+    def record(self, k: int, elapsed: float) -> None:
+        if elapsed > self.threshold:
+            end = time.perf_counter()
+            self.slow.append((k, end - elapsed, elapsed))
+
+    def report(self, began: float) -> str:
+        lines = [f"ticks over {self.threshold * 1e3:g} ms: {len(self.slow)}; garbage "
+                 f"collections of generation 2: "
+                 f"{sum(1 for c in self.collections if c[2] == 2)}"]
+        for k, start, took in self.slow:
+            lines.append(f"  tick {k} at {start - began:.2f} s: {took * 1e3:.1f} ms")
+            end = start + took
+            for at, dt, name in self.calls:
+                if start - 1e-4 <= at <= end:
+                    lines.append(f"    {name} {dt * 1e3:.1f} ms")
+            for at, dt, gen in self.collections:
+                if start - 1e-4 <= at <= end:
+                    lines.append(f"    gc generation {gen} {dt * 1e3:.1f} ms")
+        return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     from servolink.runtime.compiler import compile_file
     from servolink.runtime.pacing import Runner, TickStats
@@ -77,6 +136,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--resolution", default="640x480", help="WIDTHxHEIGHT (default 640x480)")
     ap.add_argument("--tasking", choices=["single", "multi"], default="single")
     ap.add_argument("--max-growth-mb", type=float, default=5.0)
+    ap.add_argument("--explain", type=float, default=None, metavar="MS",
+                    help="attribute each tick slower than MS ms to block calls and GC")
     args = ap.parse_args(argv)
     width, height = (int(v) for v in args.resolution.lower().split("x"))
     duration = args.minutes * 60.0
@@ -84,6 +145,7 @@ def main(argv: list[str] | None = None) -> int:
 
     with tempfile.TemporaryDirectory(prefix="servolink-soak-") as folder:
         model = compile_file(soak_graph(folder, width, height))
+        explainer = SlowTickExplainer(model, args.explain / 1e3) if args.explain else None
         if args.tasking == "multi":
             from servolink.runtime.multitask import MultiTaskSimulator
             sim = MultiTaskSimulator(model, realtime=True)
@@ -91,6 +153,11 @@ def main(argv: list[str] | None = None) -> int:
             sim = Simulator(model)
         stats = TickStats(sim, window=1_000_000)
         sim.monitor = stats.record
+        if explainer is not None:
+            def monitor(k: int, elapsed: float) -> None:
+                stats.record(k, elapsed)
+                explainer.record(k, elapsed)
+            sim.monitor = monitor
         if hasattr(sim, "on_overrun"):
             sim.on_overrun = stats.subrate_overrun
         period = float(model.base_period)
@@ -115,13 +182,15 @@ def main(argv: list[str] | None = None) -> int:
               f"{load[2]:.2f}, {os.cpu_count()} CPUs", file=sys.stderr, flush=True)
         sampler = threading.Thread(target=sample, daemon=True)
         sampler.start()
-        began = time.monotonic()
+        began, began_perf = time.monotonic(), time.perf_counter()
         ran = runner.run()
         wall = time.monotonic() - began
         done.set()
         sampler.join()
 
     print(stats.summary())
+    if explainer is not None:
+        print(explainer.report(began_perf))
     print(f"ran {ran} ticks in {wall:.1f} s (model time {ran * period:.1f} s)")
     for rate in stats.snapshot():
         times = np.array(stats.times[stats.periods.index(rate["period"])], dtype=float)
