@@ -114,7 +114,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     stats = None
     try:
         if tune is not None:
-            ran = _run_tuned(sim, tune, args.token, steps)
+            ran, stats = _run_tuned(sim, tune, args.token, steps, keep_series=bool(args.log))
         elif args.mode == "realtime":
             ran, stats = _run_realtime(sim, steps, keep_series=bool(args.log),
                                        follow=_follower(model, args.follow))
@@ -204,12 +204,17 @@ def _finish_recording(session: Any, sim: Any, model: Any) -> None:
           f"signals to {session.folder}", file=sys.stderr)
 
 
-def _run_tuned(sim: Any, tune: tuple[str, int], token: str | None, steps: int | None) -> int:
-    """Run paced in real time with the tuning server until stopped (or `steps` ticks)."""
-    from .pacing import Runner
+def _run_tuned(sim: Any, tune: tuple[str, int], token: str | None, steps: int | None,
+               keep_series: bool) -> tuple[int, Any]:
+    """Run paced in real time with the tuning server until stopped (or `steps` ticks);
+    the statistics are printed at the end, as with --mode realtime."""
+    from .pacing import Runner, TickStats
     from .tuning.server import TuningServer
 
-    runner = Runner(sim, steps=steps)
+    stats = TickStats(sim, window=100_000)
+    if keep_series:
+        stats.keep_series()
+    runner = Runner(sim, stats, steps=steps)
     host, port = tune
     try:
         server = TuningServer(sim, runner, host=host, port=port, token=token).start()
@@ -220,9 +225,10 @@ def _run_tuned(sim: Any, tune: tuple[str, int], token: str | None, steps: int | 
     if server.token and token is None:
         print(f"token: {server.token}", file=sys.stderr)
     try:
-        return runner.run()
+        return runner.run(), stats
     finally:
         server.close()
+        print(stats.summary(), file=sys.stderr)
 
 
 def cmd_install_service(args: argparse.Namespace) -> int:

@@ -501,11 +501,16 @@ def test_pacer_counts_overruns_and_skips_late_releases(write_graph):
 
 # ------------------------------------------------------------------------------- CLI
 
-def test_cli_tune_runs_for_its_steps_and_prints_the_url(write_graph, capsys):
+def test_cli_tune_runs_for_its_steps_and_prints_the_url(write_graph, tmp_path, capsys):
     graph = write_graph(TWO_GAINS)
     assert main(["run", graph, "--tune", "127.0.0.1:0", "--steps", "10"]) == 0
     err = capsys.readouterr().err
     assert "tuning server: http://127.0.0.1:" in err and "ran 10 ticks" in err
+    assert "real time: 10 ticks" in err  # the statistics, as with --mode realtime
+    log = tmp_path / "tuned.npz"
+    assert main(["run", graph, "--tune", "127.0.0.1:0", "--steps", "5", "--log", str(log)]) == 0
+    with np.load(log) as data:
+        assert data["@run.tick_time"].shape == (5,)
     assert main(["run", graph, "--tune", "0", "--token", "s3cret", "--steps", "2"]) == 0
     assert "?token=s3cret" in capsys.readouterr().err
     assert main(["run", graph, "--tune", "nope:port"]) == 2
