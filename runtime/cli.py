@@ -87,7 +87,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.record or args.replay:  # the graph rewritten (runtime/recording.py)
         model, recording = _compile_recording(args, overrides)
     else:
-        model, recording = compile_file(args.graph, overrides), None
+        model, recording = compile_file(args.graph, overrides, args.target), None
     signals: list[str] = []
     if args.log:
         if not args.log.endswith((".npz", ".csv")):
@@ -181,7 +181,7 @@ def _compile_recording(args: argparse.Namespace, overrides: dict[str, Any]) -> t
     if args.record and args.replay:
         raise GraphError("give --record or --replay, not both",
                          hint="replay into a new recording is not supported")
-    flat = flatten(args.graph, overrides)
+    flat = flatten(args.graph, overrides, args.target)
     if args.replay:
         recording.replay(flat, args.replay)
         return compile_flat(flat), None
@@ -247,7 +247,7 @@ def cmd_check(args: argparse.Namespace) -> int:
     from .compiler import compile_file
     from .report import describe
 
-    model = compile_file(args.graph, _parse_sets(args.set))
+    model = compile_file(args.graph, _parse_sets(args.set), args.target)
     print(describe(model))
     return 0
 
@@ -279,7 +279,7 @@ def cmd_draw(args: argparse.Namespace) -> int:
     from .compiler import compile_file
     from .draw import render, to_dot
 
-    model = compile_file(args.graph, _parse_sets(args.set))
+    model = compile_file(args.graph, _parse_sets(args.set), args.target)
     dot = to_dot(model)
     out = args.output or os.path.splitext(os.path.basename(args.graph))[0] + ".dot"
     if out.endswith(".dot"):
@@ -329,7 +329,13 @@ def build_parser() -> argparse.ArgumentParser:
                             "workspace name (repeatable)")
         return p
 
-    run = graph_command("run", "simulate a graph")
+    def with_target(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
+        p.add_argument("--target", metavar="FILE",
+                       help="a target profile binding blocks to hardware (targets/pi.yaml: "
+                            "the rig as StereoCamera, a servo board); docs/graph-format.md")
+        return p
+
+    run = with_target(graph_command("run", "simulate a graph"))
     run.add_argument("--steps", type=int, help="number of base ticks to run")
     run.add_argument("--duration", type=float,
                      help="simulated seconds to run (end time included; default 10, with --tune "
@@ -381,10 +387,11 @@ def build_parser() -> argparse.ArgumentParser:
                          help="options for `servolink run`, one string, for example "
                               "--run-args='--mode realtime --duration 3600'")
     service.set_defaults(func=cmd_install_service)
-    check = graph_command("check", "compile a graph; print rates, order, transitions and "
-                                   "tunable parameters")
+    check = with_target(graph_command("check", "compile a graph; print rates, order, "
+                                               "transitions and tunable parameters"))
     check.set_defaults(func=cmd_check)
-    draw = graph_command("draw", "draw the flattened graph (DOT; SVG/PNG with graphviz)")
+    draw = with_target(graph_command("draw", "draw the flattened graph (DOT; SVG/PNG with "
+                                             "graphviz)"))
     draw.add_argument("-o", "--output", help="FILE.dot, FILE.svg or FILE.png")
     draw.set_defaults(func=cmd_draw)
     fmu = graph_command("export-fmu", "export a subsystem as an FMU (co-simulation)")

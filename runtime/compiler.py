@@ -20,10 +20,12 @@ from .rates import check_transitions, propagate
 from .sampletime import CONSTANT, TickRate
 
 
-def compile_file(path: str, sets: dict[str, Any] | None = None) -> Model:
+def compile_file(path: str, sets: dict[str, Any] | None = None,
+                 target: str | None = None) -> Model:
     """Compile a graph file. `sets` overrides parameters ('block.param' or workspace names)
-    before anything is built, so structural parameters can be set too."""
-    flat = flatten(path, sets)
+    before anything is built, so structural parameters can be set too; `target` is a
+    target profile (runtime/target.py) binding blocks to hardware."""
+    flat = flatten(path, sets, target)
     return compile_flat(flat)
 
 

@@ -64,6 +64,7 @@ class _Flattener:
         self.workspace: dict[str, Entry] = {}
         self.overrides = dict(overrides)  # full name -> value; consumed as they are used
         self.used_overrides: set[str] = set()
+        self.bound: dict[str, Where] = {}  # block path -> where a target profile bound it
 
     def spec(self, path: str) -> GraphSpec:
         if path not in self.specs:
@@ -229,6 +230,16 @@ class _Flattener:
         ins = [p.name for p in block.input_ports()]
         ports, other = (outs, ins) if as_source else (ins, outs)
         if end.port not in ports:
+            bound = self.bound.get(path)
+            if bound is not None:  # the graph's link meets a block a target profile put in
+                end_text = f"{end} (bound by the target profile {bound.file}:{bound.line})"
+                raise fail(f"{block.type_name} '{end.block}' has no "
+                           f"{'output' if as_source else 'input'} '{end.port}', which the "
+                           f"graph's link {end_text} needs",
+                           hint=suggest(end.port, ports, "one of its " +
+                                        ("outputs" if as_source else "inputs")) +
+                           "; bind a block with that port, or remove: the block the link "
+                           "leads to")
             if end.port in other:
                 raise fail(f"'{end}' is an {'input' if as_source else 'output'} of "
                            f"{block.type_name}; a link runs from an output to inputs",
@@ -324,10 +335,15 @@ def _validated(decl: Any, value: Any, file: str, line: int | None, path: str) ->
         raise exc.located(file, line, path) from None
 
 
-def flatten(path: str, overrides: dict[str, Any] | None = None) -> FlatGraph:
-    """Read `path` and everything it uses into a FlatGraph; GraphError on any mistake."""
+def flatten(path: str, overrides: dict[str, Any] | None = None,
+            target: str | None = None) -> FlatGraph:
+    """Read `path` and everything it uses into a FlatGraph; GraphError on any mistake.
+    `target`: a target profile (runtime/target.py) that rebinds top-level blocks."""
     flattener = _Flattener(overrides or {})
     top = flattener.spec(os.path.abspath(path))
+    if target is not None:
+        from .target import apply_profile
+        flattener.bound = apply_profile(top, target)
     scope = Scope("", top.file)
     for name, raw in top.parameters.items():
         scope.define(name, raw, scope, top.file, top.parameters.value_line(name))

@@ -175,7 +175,7 @@ def parse_file(path: str) -> GraphSpec:
     base = os.path.dirname(os.path.abspath(path))
     for block_name, body in blocks_doc.items():
         line = blocks_doc.line_of(block_name)
-        blocks[block_name] = _block(block_name, body, file, line, base)
+        blocks[block_name] = parse_block(block_name, body, file, line, base)
         if block_name in inputs or block_name in outputs:
             raise GraphError(f"'{block_name}' is both a block and a port of this graph",
                              file=file, line=line, hint="rename one of them")
@@ -201,7 +201,8 @@ def parse_file(path: str) -> GraphSpec:
                      where=Where(file, 1), threads=threads)
 
 
-def _block(name: Any, body: Any, file: str, line: int, base: str) -> BlockSpec:
+def parse_block(name: Any, body: Any, file: str, line: int, base: str) -> BlockSpec:
+    """One block entry of a graph file (also of a target profile)."""
     if isinstance(name, bool) or name is None:
         raise GraphError(f"block name {name!r} is not a name", file=file, line=line,
                          hint="YAML reads on/off/yes/no/true/false/null as values: quote the "
