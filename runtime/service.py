@@ -35,6 +35,28 @@ def unit_name(graph: str, name: str | None) -> str:
     return name
 
 
+# `servolink run` options that name a file or folder: made absolute, because the unit runs
+# in the graph's folder, not where install-service was typed
+PATH_OPTIONS = ("--target", "--params", "--log", "--record", "--replay")
+
+
+def absolute_paths(run_args: list[str]) -> list[str]:
+    """`run_args` with the values of PATH_OPTIONS absolute (from the current folder)."""
+    out, take = [], False
+    for arg in run_args:
+        if take:
+            out.append(os.path.abspath(os.path.expanduser(arg)))
+            take = False
+            continue
+        option, eq, value = arg.partition("=")
+        if option in PATH_OPTIONS and eq:
+            out.append(f"{option}={os.path.abspath(os.path.expanduser(value))}")
+        else:
+            out.append(arg)
+            take = arg in PATH_OPTIONS
+    return out
+
+
 def unit_text(graph: str, run_args: list[str], system: bool = False,
               description: str | None = None) -> str:
     graph = os.path.abspath(graph)
@@ -71,7 +93,7 @@ def install_service(graph: str, output: str | None = None, name: str | None = No
         folder = "/etc/systemd/system" if system else \
             os.path.join(os.path.expanduser("~"), ".config", "systemd", "user")
         output = os.path.join(folder, unit + ".service")
-    text = unit_text(graph, run_args, system=system)
+    text = unit_text(graph, absolute_paths(run_args), system=system)
     try:
         os.makedirs(os.path.dirname(os.path.abspath(output)), exist_ok=True)
         with open(output, "w") as handle:

@@ -117,6 +117,20 @@ def test_install_service_writes_a_user_unit(tmp_path, capsys):
     assert "systemctl --user enable --now servolink-red_object_localization.service" in out
 
 
+def test_install_service_makes_the_run_options_paths_absolute(tmp_path, monkeypatch):
+    """The unit runs in the graph's folder: a relative --target would name another file."""
+    monkeypatch.chdir(tmp_path)
+    unit = tmp_path / "pi.service"
+    assert main(["install-service", THESIS, "-o", str(unit), "--run-args",
+                 "--target targets/pi.yaml --mode realtime --log=out/run.npz "
+                 "--set video.file=out/v.mp4"]) == 0
+    exec_start = next(line for line in unit.read_text().splitlines()
+                      if line.startswith("ExecStart="))
+    assert exec_start.endswith(f"run {THESIS} --target {tmp_path / 'targets' / 'pi.yaml'} "
+                               f"--mode realtime --log={tmp_path / 'out' / 'run.npz'} "
+                               "--set video.file=out/v.mp4")
+
+
 def test_install_service_system_unit_and_bad_name(tmp_path, capsys):
     unit = tmp_path / "sys.service"
     assert main(["install-service", THESIS, "-o", str(unit), "--system", "--name", "rig"]) == 0
