@@ -149,15 +149,23 @@ def _follower(model: Any, path: str | None) -> Any:
     return cb.block.wait_frame
 
 
-def _run_realtime(sim: Any, steps: int | None, keep_series: bool,
-                  follow: Any = None) -> tuple[int, Any]:
-    """Paced on the monotonic clock until stopped (SIGINT/SIGTERM) or `steps` ticks; the
-    statistics are printed at the end (docs/realtime.md)."""
-    from .pacing import Runner, TickStats
+def _tick_stats(sim: Any, keep_series: bool) -> Any:
+    """The statistics of a paced run (printed at its end; with --log, also logged)."""
+    from .pacing import TickStats
 
     stats = TickStats(sim, window=100_000)
     if keep_series:
         stats.keep_series()
+    return stats
+
+
+def _run_realtime(sim: Any, steps: int | None, keep_series: bool,
+                  follow: Any = None) -> tuple[int, Any]:
+    """Paced on the monotonic clock until stopped (SIGINT/SIGTERM) or `steps` ticks; the
+    statistics are printed at the end (docs/realtime.md)."""
+    from .pacing import Runner
+
+    stats = _tick_stats(sim, keep_series)
     sim.monitor = stats.record
     if hasattr(sim, "on_overrun"):  # --tasking multi: a slower task's skipped releases
         sim.on_overrun = stats.subrate_overrun
@@ -208,12 +216,10 @@ def _run_tuned(sim: Any, tune: tuple[str, int], token: str | None, steps: int | 
                keep_series: bool) -> tuple[int, Any]:
     """Run paced in real time with the tuning server until stopped (or `steps` ticks);
     the statistics are printed at the end, as with --mode realtime."""
-    from .pacing import Runner, TickStats
+    from .pacing import Runner
     from .tuning.server import TuningServer
 
-    stats = TickStats(sim, window=100_000)
-    if keep_series:
-        stats.keep_series()
+    stats = _tick_stats(sim, keep_series)
     runner = Runner(sim, stats, steps=steps)
     host, port = tune
     try:

@@ -230,24 +230,21 @@ class _Flattener:
         ins = [p.name for p in block.input_ports()]
         ports, other = (outs, ins) if as_source else (ins, outs)
         if end.port not in ports:
+            # a graph's link meeting a block that a target profile put in: say where from
             bound = self.bound.get(path)
-            if bound is not None:  # the graph's link meets a block a target profile put in
-                end_text = f"{end} (bound by the target profile {bound.file}:{bound.line})"
-                raise fail(f"{block.type_name} '{end.block}' has no "
-                           f"{'output' if as_source else 'input'} '{end.port}', which the "
-                           f"graph's link {end_text} needs",
-                           hint=suggest(end.port, ports, "one of its " +
-                                        ("outputs" if as_source else "inputs")) +
-                           "; bind a block with that port, or remove: the block the link "
-                           "leads to")
+            origin = f" (bound by the target profile {bound.file}:{bound.line})" \
+                if bound else ""
             if end.port in other:
                 raise fail(f"'{end}' is an {'input' if as_source else 'output'} of "
-                           f"{block.type_name}; a link runs from an output to inputs",
+                           f"{block.type_name}{origin}; a link runs from an output to inputs",
                            hint=f"write it as '... -> {end}'" if as_source else
                            f"write it as '{end} -> ...'")
             kind = "outputs" if as_source else "inputs"
-            raise fail(f"{block.type_name} '{end.block}' has no {kind[:-1]} '{end.port}'",
-                       hint=suggest(end.port, ports, f"one of its {kind}"))
+            raise fail(f"{block.type_name} '{end.block}' has no {kind[:-1]} '{end.port}'"
+                       + origin,
+                       hint=suggest(end.port, ports, f"one of its {kind}") +
+                       ("; bind a block with that port, or remove: the block the link "
+                        "leads to" if bound else ""))
         return ("out" if as_source else "in", path, end.port)
 
     def check_kinds(self, src: Node, dst: Node, link: graphfile.LinkSpec) -> None:

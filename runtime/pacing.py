@@ -35,17 +35,6 @@ IDLE, RUNNING, PAUSED, STOPPED = "idle", "running", "paused", "stopped"
 SERIES = ("@run.tick_time", "@run.lateness", "@run.overruns")
 
 
-def _plain(value: Any) -> Any:
-    """A counter as JSON takes it: numbers, strings, booleans, None (NaN as None)."""
-    if isinstance(value, (bool, str)) or value is None:
-        return value
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        return float(value) if math.isfinite(value) else None
-    return str(value)
-
-
 class Window:
     """The last `size` values of a series, in a float64 ring: 8 bytes a value where a
     deque of Python floats takes about 32, so a long real-time run's statistics stay
@@ -153,15 +142,16 @@ class TickStats:
         return "\n".join(lines)
 
     def device_stats(self) -> dict[str, dict[str, Any]]:
-        """Each device block's counters (Block.stats()), by path; a block whose stats()
-        fails is listed with the failure instead of hiding the others."""
+        """Each device block's counters (Block.stats()), by path, as the blocks give them;
+        a block whose stats() fails is listed with the failure instead of hiding the
+        others."""
         report = {}
         for path, block in self.devices.items():
             try:
                 counters = block.stats() or {}
             except Exception as exc:  # noqa: BLE001 -- a report must not end the run
                 counters = {"stats_error": f"{type(exc).__name__}: {exc}"}
-            report[path] = {str(k): _plain(v) for k, v in counters.items()}
+            report[path] = dict(counters)
         return report
 
     def overrun(self, k: int, skipped: int = 0) -> None:

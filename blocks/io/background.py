@@ -34,7 +34,7 @@ class BackgroundWriter:
         self._busy = False
         self._closing = False
         self._failure: BaseException | None = None
-        self.done = 0  # jobs finished (read by tests and stats)
+        self.done = 0  # jobs finished
         self._thread = threading.Thread(target=self._work, name=f"writer:{name}",
                                         daemon=True)
         self._thread.start()

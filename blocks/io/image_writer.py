@@ -121,11 +121,6 @@ class ImageWriter(Block):
             raise self.error(f"cannot write {name}: {exc.strerror or exc}", param="folder",
                              hint="give a writable folder with free space") from None
 
-    def flush(self):
-        """Wait until every image handed over so far is on disk (raises a write error)."""
-        if getattr(self, "_background", None) is not None:
-            self._background.flush()
-
     def _close_writer(self):
         background, self._background = getattr(self, "_background", None), None
         if background is not None:

@@ -247,7 +247,7 @@ class Api:
         return json_reply({**self._tick_fields(), "fps": stats.fps(),
                            "version": self.sim.version, "ticks": stats.ticks,
                            "skipped": stats.skipped, "rates": stats.snapshot(),
-                           "devices": stats.device_stats(),
+                           "devices": plain(stats.device_stats()),
                            "requests": self.gate.requests, "refused": self.gate.refused,
                            "watchers": self.monitor.watch_count()})
 
