@@ -202,7 +202,8 @@ def estimate(xyz_frames, disparity_frames, truth_frames, gate_ratio=0.25):
 
 
 def run_placement(placement: Placement, threads: int = 1) -> Placement:
-    from servolink.runtime import Simulator, compile_file
+    from servolink.runtime.run.scheduler import Simulator
+    from servolink.runtime.build.compiler import compile_file
 
     notices = io.StringIO()  # the sinks' "wrote ..." lines; warnings are passed on
     with tempfile.TemporaryDirectory(prefix="servolink-study-") as scratch, \

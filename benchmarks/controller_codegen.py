@@ -137,7 +137,8 @@ def main(argv=None) -> int:
     from servolink.codegen.extract import extract
     from servolink.codegen.model_c import generate
     from servolink.codegen.native import NativeModel
-    from servolink.runtime import Simulator, compile_file
+    from servolink.runtime.run.scheduler import Simulator
+    from servolink.runtime.build.compiler import compile_file
 
     note = ensure_quantizer_emitter()
     work = Path(tempfile.mkdtemp(prefix="servolink-bench-"))

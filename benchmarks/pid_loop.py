@@ -159,7 +159,8 @@ def servolink_setup(path: Path):
     run(steps) -> (seconds, steps run) times a plain Simulator.run, nothing logged;
     check(steps) -> plant.y at each step, from an untimed run that logs it.
     """
-    from servolink.runtime import Simulator, compile_file
+    from servolink.runtime.run.scheduler import Simulator
+    from servolink.runtime.build.compiler import compile_file
 
     model = compile_file(str(path))
 

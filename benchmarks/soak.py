@@ -124,9 +124,9 @@ class SlowTickExplainer:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from servolink.runtime.compiler import compile_file
-    from servolink.runtime.pacing import Runner, TickStats
-    from servolink.runtime.scheduler import Simulator
+    from servolink.runtime.build.compiler import compile_file
+    from servolink.runtime.run.pacing import Runner, TickStats
+    from servolink.runtime.run.scheduler import Simulator
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, default=10.0, help="run length (default 10)")
@@ -147,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
         model = compile_file(soak_graph(folder, width, height))
         explainer = SlowTickExplainer(model, args.explain / 1e3) if args.explain else None
         if args.tasking == "multi":
-            from servolink.runtime.multitask import MultiTaskSimulator
+            from servolink.runtime.run.multitask import MultiTaskSimulator
             sim = MultiTaskSimulator(model, realtime=True)
         else:
             sim = Simulator(model)

@@ -61,8 +61,12 @@ import cv2
 import numpy as np
 import yaml
 
-from servolink.runtime import Block, EndOfRun, Out, Param, Simulator, compile_file, registry
-from servolink.runtime.testing import make_block
+from servolink.runtime.api.block import Block, EndOfRun, Out
+from servolink.runtime.api.params import Param
+from servolink.runtime.run.scheduler import Simulator
+from servolink.runtime.build.compiler import compile_file
+from servolink.runtime.api import registry
+from servolink.runtime.api.testing import make_block
 
 HERE = Path(__file__).resolve().parent
 GRAPH = HERE / "thesis_pipeline.yaml"

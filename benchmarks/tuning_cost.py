@@ -58,8 +58,9 @@ sys.path.insert(0, str(HERE))
 
 import thesis_pipeline as tp  # noqa: E402  (registers FramePlayer)
 
-from servolink.runtime import Simulator, compile_file  # noqa: E402
-from servolink.runtime.pacing import PAUSED, Runner  # noqa: E402
+from servolink.runtime.run.scheduler import Simulator  # noqa: E402
+from servolink.runtime.build.compiler import compile_file  # noqa: E402
+from servolink.runtime.run.pacing import PAUSED, Runner  # noqa: E402
 from servolink.runtime.tuning.server import TuningServer  # noqa: E402
 
 RESOLUTION = (640, 480)

@@ -5,7 +5,7 @@ import os
 import shutil
 import subprocess
 
-from servolink.runtime.errors import GraphError
+from servolink.runtime.api.errors import GraphError
 
 from .model_c import ModelCode
 

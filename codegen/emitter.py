@@ -23,7 +23,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from servolink.runtime.errors import GraphError
+from servolink.runtime.api.errors import GraphError
 
 
 @dataclass

@@ -11,11 +11,11 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Any
 
-from servolink.runtime import sampletime
-from servolink.runtime.compiler import compile_file
-from servolink.runtime.errors import GraphError, suggest
-from servolink.runtime.model import CompiledBlock, Model
-from servolink.runtime.sampletime import CONSTANT, Rate, TickRate
+from servolink.runtime.api import sampletime
+from servolink.runtime.build.compiler import compile_file
+from servolink.runtime.api.errors import GraphError, suggest
+from servolink.runtime.build.model import CompiledBlock, Model
+from servolink.runtime.api.sampletime import CONSTANT, Rate, TickRate
 
 C_NAME = re.compile(r"[^A-Za-z0-9_]")
 

@@ -18,7 +18,7 @@ import re
 from dataclasses import dataclass, field
 from typing import Any
 
-from servolink.runtime.errors import GraphError
+from servolink.runtime.api.errors import GraphError
 
 from .emitter import CParam, Emitter, c_double
 from .emitters import EMITTERS

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import ctypes
 
-from servolink.runtime.errors import GraphError
+from servolink.runtime.api.errors import GraphError
 
 from .model_c import ModelCode
 

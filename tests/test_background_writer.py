@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from servolink.blocks.io.background import BackgroundWriter
-from servolink.runtime import GraphError
-from servolink.runtime.testing import make_block, simulate
+from servolink.runtime.api.errors import GraphError
+from servolink.runtime.api.testing import make_block, simulate
 
 WAIT = 10.0  # generous: only a hang would reach it
 

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
-from servolink.runtime.errors import GraphError
-from servolink.runtime.testing import make_block, simulate
+from servolink.runtime.api.errors import GraphError
+from servolink.runtime.api.testing import make_block, simulate
 
 
 def pid(Ts=0.1, connected=("e",), **params):
@@ -267,7 +267,8 @@ def test_tuning_p_in_ideal_form_rescales_integral():
 
 
 def test_tuning_rejects_unstable_filter_and_bad_limits(write_graph):
-    from servolink.runtime import Simulator, compile_file
+    from servolink.runtime.run.scheduler import Simulator
+    from servolink.runtime.build.compiler import compile_file
     path = write_graph("""
         servolink: 1
         rate: 0.1

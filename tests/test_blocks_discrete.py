@@ -7,9 +7,9 @@ import math
 
 import numpy as np
 import pytest
-from servolink.runtime import registry
-from servolink.runtime.errors import GraphError
-from servolink.runtime.testing import make_block, simulate
+from servolink.runtime.api import registry
+from servolink.runtime.api.errors import GraphError
+from servolink.runtime.api.testing import make_block, simulate
 
 # -- Counter: SEMANTICS.md worked examples ---------------------------------------------
 

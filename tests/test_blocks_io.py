@@ -7,10 +7,14 @@ import cv2
 import numpy as np
 import pytest
 from servolink.blocks.io import video_writer
-from servolink.runtime import Block, In, Out, Param, Simulator, compile_file, registry
-from servolink.runtime.cli import main
-from servolink.runtime.errors import GraphError
-from servolink.runtime.testing import make_block, simulate
+from servolink.runtime.api.block import Block, In, Out
+from servolink.runtime.api.params import Param
+from servolink.runtime.run.scheduler import Simulator
+from servolink.runtime.build.compiler import compile_file
+from servolink.runtime.api import registry
+from servolink.runtime.app.cli import main
+from servolink.runtime.api.errors import GraphError
+from servolink.runtime.api.testing import make_block, simulate
 
 H, W = 6, 8
 
@@ -217,7 +221,7 @@ def test_video_file_stops_at_the_end(tmp_path):
     for i in range(4):
         assert block.output()[2] == i
         block.update()
-    from servolink.runtime import EndOfRun
+    from servolink.runtime.api.block import EndOfRun
     with pytest.raises(EndOfRun):
         block.output()
     block.stop()

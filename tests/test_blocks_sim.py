@@ -5,8 +5,9 @@ import math
 import cv2
 import numpy as np
 import pytest
-from servolink.runtime import GraphError, registry
-from servolink.runtime.testing import make_block
+from servolink.runtime.api.errors import GraphError
+from servolink.runtime.api import registry
+from servolink.runtime.api.testing import make_block
 
 F = 160 / math.tan(math.radians(30))  # 277.128 px: 320 px wide, 60 deg field of view
 CX, CY = 159.5, 119.5

@@ -1,9 +1,9 @@
 """Block-level tests of the sinks family: Print."""
 import numpy as np
 import pytest
-from servolink.runtime import registry
-from servolink.runtime.errors import GraphError
-from servolink.runtime.testing import make_block, simulate
+from servolink.runtime.api import registry
+from servolink.runtime.api.errors import GraphError
+from servolink.runtime.api.testing import make_block, simulate
 
 
 def test_print_with_label_and_format(capsys):

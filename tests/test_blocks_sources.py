@@ -2,8 +2,8 @@
 import math
 
 import pytest
-from servolink.runtime import registry
-from servolink.runtime.testing import make_block, simulate
+from servolink.runtime.api import registry
+from servolink.runtime.api.testing import make_block, simulate
 
 
 def test_step_before_at_and_after_the_step_time():

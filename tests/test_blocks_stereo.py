@@ -4,8 +4,9 @@ import math
 
 import numpy as np
 import pytest
-from servolink.runtime import GraphError, registry
-from servolink.runtime.testing import make_block
+from servolink.runtime.api.errors import GraphError
+from servolink.runtime.api import registry
+from servolink.runtime.api.testing import make_block
 
 CENTROIDS = ["left_centroids", "right_centroids"]
 

@@ -8,9 +8,9 @@ import math
 import cv2
 import numpy as np
 import pytest
-from servolink.runtime import registry
-from servolink.runtime.errors import GraphError
-from servolink.runtime.testing import make_block, simulate
+from servolink.runtime.api import registry
+from servolink.runtime.api.errors import GraphError
+from servolink.runtime.api.testing import make_block, simulate
 
 THESIS = dict(hue=[[0, 10], [170, 180]], sat=[100, 255], val=[70, 255])
 

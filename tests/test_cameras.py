@@ -10,10 +10,12 @@ import numpy as np
 import pytest
 import yaml
 from servolink.blocks.io import camera
-from servolink.runtime import EndOfRun, Simulator, compile_file
-from servolink.runtime.cli import main
-from servolink.runtime.errors import GraphError
-from servolink.runtime.testing import make_block, simulate
+from servolink.runtime.api.block import EndOfRun
+from servolink.runtime.run.scheduler import Simulator
+from servolink.runtime.build.compiler import compile_file
+from servolink.runtime.app.cli import main
+from servolink.runtime.api.errors import GraphError
+from servolink.runtime.api.testing import make_block, simulate
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 H, W = 24, 32

@@ -6,7 +6,7 @@ import sys
 
 import numpy as np
 
-from servolink.runtime.cli import main
+from servolink.runtime.app.cli import main
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PID = os.path.join(REPO, "graphs", "pid_first_order.yaml")

@@ -16,9 +16,9 @@ from servolink.codegen.emitters import EMITTERS
 from servolink.codegen.extract import extract
 from servolink.codegen.model_c import generate
 from servolink.codegen.native import NativeModel
-from servolink.runtime.compiler import compile_file
-from servolink.runtime.errors import GraphError
-from servolink.runtime.scheduler import Simulator
+from servolink.runtime.build.compiler import compile_file
+from servolink.runtime.api.errors import GraphError
+from servolink.runtime.run.scheduler import Simulator
 
 
 def bits(x) -> bytes:

@@ -28,8 +28,8 @@ from servolink.codegen.emitters import EMITTERS  # noqa: E402
 from servolink.codegen.extract import extract  # noqa: E402
 from servolink.codegen.fmi import export_fmu  # noqa: E402
 from servolink.codegen.model_c import generate  # noqa: E402
-from servolink.runtime.compiler import compile_file  # noqa: E402
-from servolink.runtime.scheduler import Simulator  # noqa: E402
+from servolink.runtime.build.compiler import compile_file  # noqa: E402
+from servolink.runtime.run.scheduler import Simulator  # noqa: E402
 
 HAVE_CC = any(shutil.which(c) for c in (os.environ.get("CC") or "cc", "cc", "gcc", "clang"))
 pytestmark = pytest.mark.skipif(not HAVE_CC, reason="no C compiler")

@@ -1,8 +1,10 @@
 """Compiler: subsystems, workspace references, rate propagation, transitions, order."""
 import pytest
 
-from servolink.runtime import GraphError, Simulator, compile_file
-from servolink.runtime.sampletime import CONSTANT
+from servolink.runtime.api.errors import GraphError
+from servolink.runtime.run.scheduler import Simulator
+from servolink.runtime.build.compiler import compile_file
+from servolink.runtime.api.sampletime import CONSTANT
 
 SCALE = """
 servolink: 1
@@ -137,7 +139,7 @@ def test_automatic_rate_transitions_are_inserted_and_listed(write_graph, capsys)
     assert len(inserted) == 2
     modes = sorted(cb.transition_mode for cb in model.blocks if cb.inserted)
     assert modes == ["1/z", "ZOH"]
-    from servolink.runtime.cli import main
+    from servolink.runtime.app.cli import main
     assert main(["check", path]) == 0
     out = capsys.readouterr().out
     assert out.count("inserted automatically") == 2
@@ -199,7 +201,7 @@ def test_infinity_only_where_it_means_no_limit(write_graph):
 
 
 def test_pixel_sizes_must_be_whole_numbers():
-    from servolink.runtime.testing import make_block
+    from servolink.runtime.api.testing import make_block
     with pytest.raises(GraphError, match=r"parameter 'resolution': \[320.5, 240\] is not whole"):
         make_block("DisparityLocalization", resolution=[320.5, 240])
     assert make_block("DisparityLocalization", resolution=[640, 480]).resolution.tolist() == \

@@ -58,7 +58,7 @@ def _servolink() -> list[str]:
     script = Path(sys.executable).with_name("servolink")
     if script.exists():
         return [str(script)]
-    return [sys.executable, "-m", "servolink.runtime.cli"]
+    return [sys.executable, "-m", "servolink.runtime.app.cli"]
 
 
 def _free_port() -> int:

@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
-from servolink.runtime.cli import main
+from servolink.runtime.app.cli import main
 
 # A small valid graph several tests start from.
 VALID = """\

@@ -20,8 +20,10 @@ import zipfile
 import fmpy
 import pytest
 
-from servolink.runtime import GraphError, RunError, Simulator, compile_file
-from servolink.runtime.testing import make_block, simulate
+from servolink.runtime.api.errors import GraphError
+from servolink.runtime.run.scheduler import RunError, Simulator
+from servolink.runtime.build.compiler import compile_file
+from servolink.runtime.api.testing import make_block, simulate
 
 HEADERS = os.path.join(os.path.dirname(fmpy.__file__), "c-code")
 CC = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
@@ -485,7 +487,7 @@ links:
 
 
 def test_fmu_block_is_in_the_reference():
-    from servolink.runtime import registry
+    from servolink.runtime.api import registry
     cls = registry.get("FMU")
     assert cls.family == "fmu" and "type: FMU" in cls.doc()
 
@@ -502,7 +504,7 @@ def test_without_fmpy_the_block_says_how_to_install_it(acc2, monkeypatch):
 def test_the_thesis_graph_runs_without_fmpy(tmp_path):
     """fmpy is the `fmu` extra: a Pi venv on apt's numpy 1.x may not have it."""
     code = ("import sys; sys.modules['fmpy'] = None\n"
-            "from servolink.runtime.cli import main\n"
+            "from servolink.runtime.app.cli import main\n"
             "sys.exit(main(['run', sys.argv[1], '--steps', '3']))")
     graph = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "graphs",
                          "red_object_localization.yaml")

@@ -5,7 +5,7 @@ import time
 import cv2
 import numpy as np
 
-from servolink.runtime.cli import main
+from servolink.runtime.app.cli import main
 
 
 def test_ticks_follow_the_camera_frames(tmp_path, capsys):

@@ -16,8 +16,8 @@ import tempfile
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from servolink.runtime.compiler import compile_file
-from servolink.runtime.errors import GraphError
+from servolink.runtime.build.compiler import compile_file
+from servolink.runtime.api.errors import GraphError
 
 SIMPLE = """\
 servolink: 1

@@ -3,8 +3,9 @@ import os
 
 import numpy as np
 
-from servolink.runtime import Simulator, compile_file
-from servolink.runtime.cli import main
+from servolink.runtime.run.scheduler import Simulator
+from servolink.runtime.build.compiler import compile_file
+from servolink.runtime.app.cli import main
 
 GRAPHS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "graphs")
 

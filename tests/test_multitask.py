@@ -7,16 +7,16 @@ import numpy as np
 import pytest
 import yaml
 
-from servolink.runtime import registry
-from servolink.runtime.block import Block, In, Out
-from servolink.runtime.cli import main
-from servolink.runtime.compiler import compile_file
-from servolink.runtime.errors import GraphError
-from servolink.runtime.multitask import MultiTaskSimulator
-from servolink.runtime.pacing import Runner, TickStats
-from servolink.runtime.params import Param
-from servolink.runtime.scheduler import Simulator
-from servolink.runtime.signal_log import default_signals
+from servolink.runtime.api import registry
+from servolink.runtime.api.block import Block, In, Out
+from servolink.runtime.app.cli import main
+from servolink.runtime.build.compiler import compile_file
+from servolink.runtime.api.errors import GraphError
+from servolink.runtime.run.multitask import MultiTaskSimulator
+from servolink.runtime.run.pacing import Runner, TickStats
+from servolink.runtime.api.params import Param
+from servolink.runtime.run.scheduler import Simulator
+from servolink.runtime.run.signal_log import default_signals
 
 GRAPHS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "graphs")
 
@@ -254,7 +254,7 @@ class FailsAt(Block):
 
 
 def test_a_failure_in_a_slower_task_names_the_block_and_time(write_graph):
-    from servolink.runtime.scheduler import RunError
+    from servolink.runtime.run.scheduler import RunError
 
     registry.register(FailsAt)
     try:

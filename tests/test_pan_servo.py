@@ -8,8 +8,10 @@ import os
 import numpy as np
 import pytest
 
-from servolink.runtime import GraphError, Simulator, compile_file
-from servolink.runtime.testing import make_block, simulate
+from servolink.runtime.api.errors import GraphError
+from servolink.runtime.run.scheduler import Simulator
+from servolink.runtime.build.compiler import compile_file
+from servolink.runtime.api.testing import make_block, simulate
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 LOOP = os.path.join(ROOT, "graphs", "pan_servo_loop.yaml")

@@ -9,12 +9,12 @@ import time
 import numpy as np
 import pytest
 
-from servolink.runtime import registry
-from servolink.runtime.block import Block, In
-from servolink.runtime.compiler import compile_file
-from servolink.runtime.pacing import Runner, TickStats
-from servolink.runtime.params import Param
-from servolink.runtime.scheduler import RunError, Simulator
+from servolink.runtime.api import registry
+from servolink.runtime.api.block import Block, In
+from servolink.runtime.build.compiler import compile_file
+from servolink.runtime.run.pacing import Runner, TickStats
+from servolink.runtime.api.params import Param
+from servolink.runtime.run.scheduler import RunError, Simulator
 
 EVENTS: list[str] = []
 
@@ -131,7 +131,7 @@ def test_safe_is_called_before_stop_at_the_end_and_on_failure(write_graph):
 
 
 def test_the_stats_are_signals_in_the_log(write_graph, tmp_path):
-    from servolink.runtime.cli import main
+    from servolink.runtime.app.cli import main
 
     graph = write_graph("""
         servolink: 1
@@ -152,9 +152,9 @@ def test_the_stats_are_signals_in_the_log(write_graph, tmp_path):
 
 SCRIPT = """
 import sys
-from servolink.runtime import registry
-from servolink.runtime.block import Block, In
-from servolink.runtime.cli import main
+from servolink.runtime.api import registry
+from servolink.runtime.api.block import Block, In
+from servolink.runtime.app.cli import main
 
 class ServoProbe(Block):
     '''An actuator stand-in: files its start, safe and stop calls.'''
@@ -228,7 +228,7 @@ def test_sigterm_stops_a_realtime_run_cleanly(tmp_path):
 
 
 def test_statistics_window_keeps_the_last_values_in_a_ring():
-    from servolink.runtime.pacing import Window
+    from servolink.runtime.run.pacing import Window
     window = Window(3)
     assert len(window) == 0 and np.array(window).shape == (0,)
     for value in (1.0, 2.0, 3.0, 4.0, 5.0):

@@ -4,7 +4,7 @@ import os
 import numpy as np
 import pytest
 
-from servolink.runtime.cli import main
+from servolink.runtime.app.cli import main
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 THESIS = os.path.join(REPO, "graphs", "red_object_localization.yaml")

@@ -1,10 +1,14 @@
 """The generated documentation and packaging cannot drift from the code."""
 import os
 import re
-import tomllib
+import subprocess
+import sys
+import zipfile
 
-from servolink.runtime import registry
-from servolink.runtime.reference import reference_page
+import pytest
+
+from servolink.runtime.api import registry
+from servolink.runtime.app.reference import reference_page
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -13,7 +17,7 @@ def test_block_reference_page_is_up_to_date():
     with open(os.path.join(REPO, "docs", "blocks.md")) as handle:
         committed = handle.read()
     assert committed == reference_page(), (
-        "docs/blocks.md is stale: run python -m servolink.runtime.reference docs/blocks.md")
+        "docs/blocks.md is stale: run python -m servolink.runtime.app.reference docs/blocks.md")
 
 
 def test_every_block_lives_in_its_family_folder():
@@ -21,23 +25,30 @@ def test_every_block_lives_in_its_family_folder():
         assert cls.__module__.startswith(f"servolink.blocks.{cls.family}."), name
 
 
-def test_every_package_folder_is_listed_in_pyproject():
-    with open(os.path.join(REPO, "pyproject.toml"), "rb") as handle:
-        config = tomllib.load(handle)["tool"]["setuptools"]
-    listed = set(config["packages"])
-    mapping = config["package-dir"]
+@pytest.mark.slow
+def test_a_built_wheel_holds_every_package_folder(tmp_path):
+    """The package list is derived (setup.py): build a real wheel and compare what it
+    holds with the folders that have an __init__.py."""
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation",
+                    "-w", str(tmp_path), REPO], check=True, capture_output=True)
+    (wheel,) = tmp_path.glob("servolink-*.whl")
+    with zipfile.ZipFile(wheel) as archive:
+        held = {os.path.dirname(n).replace("/", ".") for n in archive.namelist()
+                if n.endswith("/__init__.py")}
     found = set()
-    for package, folder in mapping.items():
-        for root, _dirs, files in os.walk(os.path.join(REPO, folder)):
-            if "__init__.py" in files and "__pycache__" not in root:
-                rel = os.path.relpath(root, os.path.join(REPO, folder))
-                found.add(package if rel == "." else package + "." + rel.replace(os.sep, "."))
-    assert found == listed
+    for top in ("blocks", "runtime", "codegen"):
+        for root, _dirs, files in os.walk(os.path.join(REPO, top)):
+            if "__init__.py" in files:
+                rel = os.path.relpath(root, REPO).replace(os.sep, ".")
+                found.add("servolink." + rel)
+    assert "servolink.runtime.api" in found and found == held
+    assert any(n.endswith("runtime/tuning/static/app.js") for n in zipfile.ZipFile(wheel).namelist())
 
 
 def test_new_block_in_twenty_lines():
-    from servolink.runtime import Block, In, Out, Param
-    from servolink.runtime.testing import simulate
+    from servolink.runtime.api.block import Block, In, Out
+    from servolink.runtime.api.params import Param
+    from servolink.runtime.api.testing import simulate
 
     class Deadband(Block):
         """y = 0 inside [-width, width], else u. Feedthrough: u."""

@@ -3,8 +3,10 @@ phases, durations, logging and staged parameter changes."""
 import numpy as np
 import pytest
 
-from servolink.runtime import GraphError, Simulator, compile_file
-from servolink.runtime.sampletime import Rate, TickRate, base_tick, exact, in_ticks
+from servolink.runtime.api.errors import GraphError
+from servolink.runtime.run.scheduler import Simulator
+from servolink.runtime.build.compiler import compile_file
+from servolink.runtime.api.sampletime import Rate, TickRate, base_tick, exact, in_ticks
 
 
 def test_st_a_sample_hit_table():
@@ -196,7 +198,7 @@ def test_a_failing_block_is_named(write_graph):
           split: {type: Demux, rate: 1, params: {count: 2}}
         links: [v.y -> split.u]
     """)
-    from servolink.runtime import RunError
+    from servolink.runtime.run.scheduler import RunError
     with pytest.raises((RunError, GraphError), match="split"):
         Simulator(compile_file(path)).run(steps=2)
 
@@ -252,7 +254,7 @@ def test_threads_give_identical_results(write_graph):
         sim.run(steps=200)
         runs[threads] = {n: [float(v) for v in vals] for n, (_, vals) in sim.recorded().items()}
     assert runs[1] == runs[3]
-    from servolink.runtime import concurrency
+    from servolink.runtime.run import concurrency
     model = compile_file(path)
     task = [cb for cb in model.blocks if cb.output_task is not None]
     layers = concurrency.layers(task, model)
@@ -279,13 +281,15 @@ def test_an_error_in_a_concurrent_unit_names_the_block(write_graph):
           b: {type: Gain}
         links: [v.y -> a.u, v.y -> b.u]
     """)
-    from servolink.runtime import RunError
+    from servolink.runtime.run.scheduler import RunError
     with pytest.raises((RunError, GraphError), match="a/split"):
         Simulator(compile_file(path)).run(steps=1)
 
 
 def test_failed_start_stops_what_started_and_a_run_happens_once(write_graph):
-    from servolink.runtime import Block, In, RunError, registry
+    from servolink.runtime.api.block import Block, In
+    from servolink.runtime.run.scheduler import RunError
+    from servolink.runtime.api import registry
     events = []
 
     class Recorder(Block):

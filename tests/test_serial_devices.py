@@ -10,13 +10,13 @@ import time
 import tty
 
 import pytest
-from servolink.runtime import registry
-from servolink.runtime.compiler import compile_file
-from servolink.runtime.errors import GraphError
-from servolink.runtime.pacing import TickStats
-from servolink.runtime.sampletime import Rate, exact
-from servolink.runtime.scheduler import RunError, Simulator
-from servolink.runtime.testing import _Clock
+from servolink.runtime.api import registry
+from servolink.runtime.build.compiler import compile_file
+from servolink.runtime.api.errors import GraphError
+from servolink.runtime.run.pacing import TickStats
+from servolink.runtime.api.sampletime import Rate, exact
+from servolink.runtime.run.scheduler import RunError, Simulator
+from servolink.runtime.api.testing import _Clock
 
 
 class FakePeer:

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 import yaml
 
-from servolink.runtime import Simulator, compile_file
+from servolink.runtime.run.scheduler import Simulator
+from servolink.runtime.build.compiler import compile_file
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 LOOP = os.path.join(ROOT, "graphs", "pan_servo_loop.yaml")
@@ -24,7 +25,7 @@ SCENARIOS = {
 
 def _export_unavailable() -> str | None:
     try:
-        from servolink.runtime import cli
+        from servolink.runtime.app import cli
         parser = getattr(cli, "build_parser", None)
         text = open(cli.__file__).read()
     except Exception as exc:  # noqa: BLE001
@@ -49,7 +50,7 @@ pytestmark = pytest.mark.skipif(_export_unavailable() is not None,
 def sil_graph(request, tmp_path_factory):
     """Export the controller; write the loop with the controller instance replaced by an
     FMU block of the same name (its ports are named as the subsystem's)."""
-    from servolink.runtime.cli import main
+    from servolink.runtime.app.cli import main
     folder = tmp_path_factory.mktemp(f"sil{request.param}")
     fmu = str(folder / "pan_controller.fmu")
     rc = main(["export-fmu", LOOP, "--subsystem", "controller", "-o", fmu,

@@ -8,8 +8,10 @@ import os
 import numpy as np
 import pytest
 
-from servolink.runtime import GraphError, Simulator, compile_file
-from servolink.runtime.cli import main
+from servolink.runtime.api.errors import GraphError
+from servolink.runtime.run.scheduler import Simulator
+from servolink.runtime.build.compiler import compile_file
+from servolink.runtime.app.cli import main
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 THESIS = os.path.join(REPO, "graphs", "red_object_localization.yaml")

@@ -4,8 +4,9 @@ import os
 import numpy as np
 import pytest
 
-from servolink.runtime import Simulator, compile_file
-from servolink.runtime.cli import main
+from servolink.runtime.run.scheduler import Simulator
+from servolink.runtime.build.compiler import compile_file
+from servolink.runtime.app.cli import main
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 THESIS = os.path.join(REPO, "graphs", "red_object_localization.yaml")

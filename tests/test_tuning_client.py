@@ -13,7 +13,7 @@ from urllib.parse import parse_qs, urlsplit
 
 import pytest
 
-from servolink.runtime.cli import main
+from servolink.runtime.app.cli import main
 
 MODEL = {
     "name": "stub", "file": "stub.yaml", "base_period": 0.1, "version": 3, "tick": 40,
@@ -315,9 +315,9 @@ def real_server():
     pytest.importorskip("aiohttp")
     import os
 
-    from servolink.runtime.compiler import compile_file
-    from servolink.runtime.pacing import Runner
-    from servolink.runtime.scheduler import Simulator
+    from servolink.runtime.build.compiler import compile_file
+    from servolink.runtime.run.pacing import Runner
+    from servolink.runtime.run.scheduler import Simulator
     from servolink.runtime.tuning.server import TuningServer
 
     graph = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),

@@ -4,8 +4,8 @@ import stat
 
 import pytest
 
-from servolink.runtime.compiler import compile_file
-from servolink.runtime.errors import GraphError
+from servolink.runtime.build.compiler import compile_file
+from servolink.runtime.api.errors import GraphError
 from servolink.runtime.tuning.params_file import load_params_file, write_params_file
 from servolink.runtime.tuning.save import save_tuned
 from servolink.runtime.tuning.yaml_values import flow

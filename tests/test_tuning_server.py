@@ -16,9 +16,10 @@ import pytest
 
 aiohttp = pytest.importorskip("aiohttp")
 
-from servolink.runtime import Simulator, compile_file  # noqa: E402
-from servolink.runtime.cli import main  # noqa: E402
-from servolink.runtime.pacing import PAUSED, RUNNING, STOPPED, Runner, TickStats  # noqa: E402
+from servolink.runtime.run.scheduler import Simulator  # noqa: E402
+from servolink.runtime.build.compiler import compile_file  # noqa: E402
+from servolink.runtime.app.cli import main  # noqa: E402
+from servolink.runtime.run.pacing import PAUSED, RUNNING, STOPPED, Runner, TickStats  # noqa: E402
 from servolink.runtime.tuning.server import MAX_BODY, TuningServer, plain  # noqa: E402
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

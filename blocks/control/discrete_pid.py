@@ -1,7 +1,7 @@
 import math
 
-from servolink.runtime.block import Block, In, Out
-from servolink.runtime.params import Param
+from servolink.runtime.api.block import Block, In, Out
+from servolink.runtime.api.params import Param
 
 METHODS = ("forward_euler", "backward_euler", "trapezoidal")
 RESET_MODES = ("none", "rising", "falling", "either", "level")

@@ -1,5 +1,5 @@
-from servolink.runtime.block import Block, In, Out
-from servolink.runtime.params import Param
+from servolink.runtime.api.block import Block, In, Out
+from servolink.runtime.api.params import Param
 
 
 def _rising(prev, cur):  # CT-3: negative -> zero or positive, or zero -> positive

@@ -1,8 +1,8 @@
 import math
 
 import numpy as np
-from servolink.runtime.block import Block, In, Out
-from servolink.runtime.params import Param
+from servolink.runtime.api.block import Block, In, Out
+from servolink.runtime.api.params import Param
 
 
 def _round_half_away(x):

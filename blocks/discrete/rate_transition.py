@@ -1,7 +1,7 @@
-from servolink.runtime.block import Block, In, Out
-from servolink.runtime.errors import GraphError
-from servolink.runtime.params import Param
-from servolink.runtime.sampletime import TickRate, hit_subset
+from servolink.runtime.api.block import Block, In, Out
+from servolink.runtime.api.errors import GraphError
+from servolink.runtime.api.params import Param
+from servolink.runtime.api.sampletime import TickRate, hit_subset
 
 
 class RateTransition(Block):

@@ -1,8 +1,8 @@
 import numbers
 
 import numpy as np
-from servolink.runtime.block import Block, In, Out
-from servolink.runtime.params import Param
+from servolink.runtime.api.block import Block, In, Out
+from servolink.runtime.api.params import Param
 
 
 class Selector(Block):

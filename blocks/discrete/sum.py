@@ -1,7 +1,7 @@
 import operator
 
-from servolink.runtime.block import Block, In, Out
-from servolink.runtime.params import Param
+from servolink.runtime.api.block import Block, In, Out
+from servolink.runtime.api.params import Param
 
 _OPS = {"+": operator.add, "-": operator.sub}
 _TWO = {  # the common two-input sums, as single calls

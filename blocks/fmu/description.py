@@ -8,7 +8,7 @@ import zipfile
 from dataclasses import dataclass
 from typing import Any
 
-from servolink.runtime.block import Block
+from servolink.runtime.api.block import Block
 
 _IDENT = re.compile(r"[^A-Za-z0-9_]")
 

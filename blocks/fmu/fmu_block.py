@@ -6,9 +6,9 @@ import os
 import shutil
 from typing import Any
 
-from servolink.runtime.block import Block, In, Out
-from servolink.runtime.errors import suggest
-from servolink.runtime.params import Param
+from servolink.runtime.api.block import Block, In, Out
+from servolink.runtime.api.errors import suggest
+from servolink.runtime.api.params import Param
 
 from .description import FMI2_TYPES, FMI3_TYPES, Description, describe, port_name
 

@@ -28,8 +28,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import cv2
-from servolink.runtime.block import Block, EndOfRun
-from servolink.runtime.params import Param
+from servolink.runtime.api.block import Block, EndOfRun
+from servolink.runtime.api.params import Param
 
 from . import _common as c
 

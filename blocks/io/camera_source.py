@@ -1,5 +1,5 @@
-from servolink.runtime.block import Out
-from servolink.runtime.params import Param
+from servolink.runtime.api.block import Out
+from servolink.runtime.api.params import Param
 
 from .camera import CameraBlock
 

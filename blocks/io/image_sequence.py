@@ -2,8 +2,8 @@ import os
 
 import cv2
 import numpy as np
-from servolink.runtime.block import Block, EndOfRun, Out
-from servolink.runtime.params import Param
+from servolink.runtime.api.block import Block, EndOfRun, Out
+from servolink.runtime.api.params import Param
 
 from . import _common as c
 

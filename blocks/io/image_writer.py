@@ -2,8 +2,8 @@ import os
 import tempfile
 
 import cv2
-from servolink.runtime.block import Block, In
-from servolink.runtime.params import Param
+from servolink.runtime.api.block import Block, In
+from servolink.runtime.api.params import Param
 
 from . import _common as c
 from .background import BackgroundWriter

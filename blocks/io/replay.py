@@ -19,9 +19,9 @@ import time
 import cv2
 import numpy as np
 import yaml
-from servolink.runtime.block import Block, EndOfRun, In, Out
-from servolink.runtime.errors import GraphError
-from servolink.runtime.params import Param
+from servolink.runtime.api.block import Block, EndOfRun, In, Out
+from servolink.runtime.api.errors import GraphError
+from servolink.runtime.api.params import Param
 
 from . import _common as c
 from .background import BackgroundWriter

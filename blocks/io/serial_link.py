@@ -24,8 +24,8 @@ from collections.abc import Callable
 from typing import Any
 
 import serial
-from servolink.runtime.block import Block
-from servolink.runtime.params import Param
+from servolink.runtime.api.block import Block
+from servolink.runtime.api.params import Param
 
 try:  # termios.error (from tcdrain, tcsetattr on a vanished tty) is not an OSError
     from termios import error as _TermiosError

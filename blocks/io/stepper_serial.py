@@ -1,8 +1,8 @@
 import math
 
 import numpy as np
-from servolink.runtime.block import In, Out
-from servolink.runtime.params import Param
+from servolink.runtime.api.block import In, Out
+from servolink.runtime.api.params import Param
 
 from .serial_link import SerialBlock, check_template
 

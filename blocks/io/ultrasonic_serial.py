@@ -3,8 +3,8 @@ import re
 import threading
 import time
 
-from servolink.runtime.block import Out
-from servolink.runtime.params import Param
+from servolink.runtime.api.block import Out
+from servolink.runtime.api.params import Param
 
 from .serial_link import SerialBlock, check_template
 

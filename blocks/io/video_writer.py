@@ -3,8 +3,8 @@ import tempfile
 
 import cv2
 import numpy as np
-from servolink.runtime.block import Block, In
-from servolink.runtime.params import Param
+from servolink.runtime.api.block import Block, In
+from servolink.runtime.api.params import Param
 
 from . import _common as c
 from .background import BackgroundWriter

@@ -4,8 +4,8 @@ import numbers
 
 import cv2
 import numpy as np
-from servolink.runtime.block import Block, In, Out
-from servolink.runtime.params import Param
+from servolink.runtime.api.block import Block, In, Out
+from servolink.runtime.api.params import Param
 
 from .render import clutter as _clutter
 from .render import ellipse as _ellipse

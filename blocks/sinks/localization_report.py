@@ -2,8 +2,8 @@ import math
 import os
 
 import numpy as np
-from servolink.runtime.block import Block, In
-from servolink.runtime.params import Param
+from servolink.runtime.api.block import Block, In
+from servolink.runtime.api.params import Param
 
 AXES = ("x", "y", "z")
 

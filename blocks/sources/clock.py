@@ -1,4 +1,4 @@
-from servolink.runtime.block import Block, Out
+from servolink.runtime.api.block import Block, Out
 
 
 class Clock(Block):

@@ -1,7 +1,7 @@
 import math
 
-from servolink.runtime.block import Block, Out
-from servolink.runtime.params import Param
+from servolink.runtime.api.block import Block, Out
+from servolink.runtime.api.params import Param
 
 
 class Sine(Block):

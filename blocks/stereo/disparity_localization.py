@@ -1,8 +1,8 @@
 import math
 
 import numpy as np
-from servolink.runtime.block import Block, In, Out
-from servolink.runtime.params import Param
+from servolink.runtime.api.block import Block, In, Out
+from servolink.runtime.api.params import Param
 
 _EMPTY2 = np.zeros((0, 2))
 _EXACT_COMPONENT = 8  # larger groups of mutually compatible blobs are matched greedily

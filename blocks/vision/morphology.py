@@ -1,7 +1,7 @@
 import cv2
 import numpy as np
-from servolink.runtime.block import Block, In, Out
-from servolink.runtime.params import Param
+from servolink.runtime.api.block import Block, In, Out
+from servolink.runtime.api.params import Param
 
 from ._common import describe, int_pair, reuse
 

@@ -1,4 +1,4 @@
-from servolink.runtime.errors import GraphError
+from servolink.runtime.api.errors import GraphError
 
 from ..emitter import Emitter
 

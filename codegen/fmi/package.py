@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 from xml.sax.saxutils import quoteattr
 
-from servolink.runtime.errors import GraphError
+from servolink.runtime.api.errors import GraphError
 
 from ..build import compiler, example_main, run_compiler, write_sources
 from ..model_c import ModelCode, generate

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from ..errors import GraphError
+from ..api.errors import GraphError
 
 INSTALL_HINT = "install the tuning extra: pip install 'servolink[tune]' (or pip install aiohttp)"
 

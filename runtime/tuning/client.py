@@ -14,7 +14,7 @@ import sys
 import urllib.parse
 from typing import Any, TextIO
 
-from ..errors import GraphError, suggest
+from ..api.errors import GraphError, suggest
 
 TIMEOUT_S = 10.0
 INSTALL_HINT = "install the tune extra: pip install 'servolink[tune]' (or pip install aiohttp)"
@@ -170,7 +170,7 @@ def cmd_get(client: Client, names: list[str], out: TextIO) -> int:
 
 
 def cmd_set(client: Client, items: list[str], out: TextIO) -> int:
-    from ..cli import _parse_sets
+    from ..app.cli import _parse_sets
 
     try:
         values = _parse_sets(items)

@@ -17,10 +17,10 @@ from typing import Any
 
 from aiohttp import web
 
-from ..errors import GraphError, suggest
-from ..pacing import PAUSED, STOPPED, Runner, TickStats
-from ..sampletime import CONSTANT
-from ..scheduler import Simulator
+from ..api.errors import GraphError, suggest
+from ..run.pacing import PAUSED, STOPPED, Runner, TickStats
+from ..api.sampletime import CONSTANT
+from ..run.scheduler import Simulator
 from .monitor import Monitor
 from .names import Names
 from .replies import ApiError, TooBig, json_reply, plain

@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from ..pacing import TickStats
-from ..scheduler import Simulator, _keep
+from ..run.pacing import TickStats
+from ..run.scheduler import Simulator, _keep
 
 QUEUE_LENGTH = 64  # messages held per watch client before the oldest is dropped
 

@@ -7,8 +7,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from ..model import Model
-from ..errors import suggest
+from ..build.model import Model
+from ..api.errors import suggest
 from .replies import ApiError
 
 

@@ -6,8 +6,8 @@ import os
 import tempfile
 from typing import Any
 
-from .. import yamldoc
-from ..errors import GraphError
+from ..build import yamldoc
+from ..api.errors import GraphError
 from .yaml_values import flow, plain
 
 def load_params_file(path: str) -> dict[str, Any]:

@@ -36,10 +36,10 @@ from typing import Any
 
 import yaml
 
-from .. import yamldoc
-from ..compiler import compile_file
-from ..errors import GraphError, suggest
-from ..workspace import NAME_IN_TEXT
+from ..build import yamldoc
+from ..build.compiler import compile_file
+from ..api.errors import GraphError, suggest
+from ..build.workspace import NAME_IN_TEXT
 from .yaml_values import flow, plain, same
 
 __all__ = ["save_tuned"]

@@ -17,8 +17,8 @@ import threading
 
 from aiohttp import web
 
-from ..pacing import Runner, TickStats
-from ..scheduler import Simulator
+from ..run.pacing import Runner, TickStats
+from ..run.scheduler import Simulator
 from .handlers import Api
 from .monitor import Monitor
 from .names import Names

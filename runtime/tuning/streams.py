@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from aiohttp import WSMsgType, web
 
-from ..scheduler import Simulator
+from ..run.scheduler import Simulator
 from .monitor import Monitor, Watch
 from .names import Names
 from .replies import ApiError, plain

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from ..errors import GraphError
+from ..api.errors import GraphError
 
 _RESOLVER = yaml.resolver.Resolver()  # how PyYAML's safe loader types a plain scalar
 _PLAIN_STRING = re.compile(r"[A-Za-z_][A-Za-z0-9_./+-]*\Z")

@@ -13,7 +13,7 @@ import re
 import shlex
 import sys
 
-from .errors import GraphError
+from ..api.errors import GraphError
 
 
 def servolink_executable() -> str:
@@ -21,7 +21,7 @@ def servolink_executable() -> str:
     script = os.path.join(os.path.dirname(sys.executable), "servolink")
     if os.path.isfile(script) and os.access(script, os.X_OK):
         return script
-    return f"{sys.executable} -m servolink.runtime.cli"
+    return f"{sys.executable} -m servolink.runtime.app.cli"
 
 
 def unit_name(graph: str, name: str | None) -> str:

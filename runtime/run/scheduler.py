@@ -22,9 +22,9 @@ from typing import Any
 import numpy as np
 
 from . import concurrency
-from .block import Block, EndOfRun
-from .errors import GraphError
-from .model import ChangePlan, CompiledBlock, Model
+from ..api.block import Block, EndOfRun
+from ..api.errors import GraphError
+from ..build.model import ChangePlan, CompiledBlock, Model
 
 MAX_TABLE = 100_000  # hit-pattern table entries; longer hyperperiods are computed per tick
 
@@ -82,7 +82,7 @@ class Simulator:
 
     # -- logging ----------------------------------------------------------------------
     def _check_log(self, names: list[str]) -> list[str]:
-        from .errors import suggest
+        from ..api.errors import suggest
         for name in names:
             if name not in self.model.slot_of:
                 raise GraphError(f"no signal '{name}' to log",

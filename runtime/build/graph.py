@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from . import yamldoc
-from .errors import GraphError, suggest
+from ..api.errors import GraphError, suggest
 from .yamldoc import Map, Seq
 
 FORMAT_VERSION = 1

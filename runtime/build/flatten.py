@@ -11,9 +11,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from . import graph as graphfile
-from . import registry, sampletime
-from .block import Block
-from .errors import GraphError, suggest
+from ..api import registry, sampletime
+from ..api.block import Block
+from ..api.errors import GraphError, suggest
 from .graph import BlockSpec, Endpoint, GraphSpec, Where
 from .workspace import Entry, Scope
 

@@ -12,14 +12,14 @@ import os
 import sys
 from typing import Any
 
-from .errors import GraphError
+from ..api.errors import GraphError
 
 EXIT_USER_ERROR = 2
 EXIT_RUN_ERROR = 1
 
 
 def _parse_sets(items: list[str]) -> dict[str, Any]:
-    from . import yamldoc
+    from ..build import yamldoc
     sets: dict[str, Any] = {}
     for item in items:
         name, sep, text = item.partition("=")
@@ -64,9 +64,9 @@ def _parse_tune(text: str) -> tuple[str, int]:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from .compiler import compile_file
-    from .scheduler import Simulator
-    from .signal_log import default_signals, write_log
+    from ..build.compiler import compile_file
+    from ..run.scheduler import Simulator
+    from ..run.signal_log import default_signals, write_log
 
     if args.steps is not None and args.duration is not None:
         raise GraphError("give --steps or --duration, not both")
@@ -78,10 +78,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise GraphError("--token needs --tune [HOST:]PORT")
     tune = _parse_tune(args.tune) if args.tune is not None else None
     if tune is not None:
-        from .tuning import require_aiohttp
+        from ..tuning import require_aiohttp
         require_aiohttp()
     if args.params:
-        from .tuning.params_file import load_params_file
+        from ..tuning.params_file import load_params_file
     overrides = load_params_file(args.params) if args.params else {}
     overrides.update(_parse_sets(args.set))  # --set wins over --params
     if args.record or args.replay:  # the graph rewritten (runtime/recording.py)
@@ -103,7 +103,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         if tune is not None:
             raise GraphError("--tune needs --tasking single (live tuning changes parameters "
                              "between two ticks of every rate group)")
-        from .multitask import MultiTaskSimulator
+        from ..run.multitask import MultiTaskSimulator
         sim: Any = MultiTaskSimulator(model, log=signals, threads=args.threads,
                                       realtime=args.mode == "realtime")
     else:
@@ -139,7 +139,7 @@ def _follower(model: Any, path: str | None) -> Any:
     """--follow BLOCK: the block whose frames release the ticks (a camera)."""
     if path is None:
         return None
-    from .errors import suggest
+    from ..api.errors import suggest
     cb = model.by_path.get(path)
     if cb is None or not hasattr(cb.block, "wait_frame"):
         sources = [p for p, c in model.by_path.items() if hasattr(c.block, "wait_frame")]
@@ -151,7 +151,7 @@ def _follower(model: Any, path: str | None) -> Any:
 
 def _tick_stats(sim: Any, keep_series: bool) -> Any:
     """The statistics of a paced run (printed at its end; with --log, also logged)."""
-    from .pacing import TickStats
+    from ..run.pacing import TickStats
 
     stats = TickStats(sim, window=100_000)
     if keep_series:
@@ -163,7 +163,7 @@ def _run_realtime(sim: Any, steps: int | None, keep_series: bool,
                   follow: Any = None) -> tuple[int, Any]:
     """Paced on the monotonic clock until stopped (SIGINT/SIGTERM) or `steps` ticks; the
     statistics are printed at the end (docs/realtime.md)."""
-    from .pacing import Runner
+    from ..run.pacing import Runner
 
     stats = _tick_stats(sim, keep_series)
     sim.monitor = stats.record
@@ -182,9 +182,9 @@ def _run_realtime(sim: Any, steps: int | None, keep_series: bool,
 def _compile_recording(args: argparse.Namespace, overrides: dict[str, Any]) -> tuple[Any, Any]:
     """--record DIR inserts recorder taps, --replay DIR swaps the recorded sources for
     Replay blocks; both rewrite the flattened graph before it is compiled."""
-    from . import recording
-    from .compiler import compile_flat
-    from .flatten import flatten
+    from ..run import recording
+    from ..build.compiler import compile_flat
+    from ..build.flatten import flatten
 
     if args.record and args.replay:
         raise GraphError("give --record or --replay, not both",
@@ -201,8 +201,8 @@ def _compile_recording(args: argparse.Namespace, overrides: dict[str, Any]) -> t
 def _finish_recording(session: Any, sim: Any, model: Any) -> None:
     import os
 
-    from .recording import SIGNALS
-    from .signal_log import default_signals, write_log
+    from ..run.recording import SIGNALS
+    from ..run.signal_log import default_signals, write_log
 
     keep = set(default_signals(model))
     write_log(os.path.join(session.folder, SIGNALS),
@@ -216,8 +216,8 @@ def _run_tuned(sim: Any, tune: tuple[str, int], token: str | None, steps: int | 
                keep_series: bool) -> tuple[int, Any]:
     """Run paced in real time with the tuning server until stopped (or `steps` ticks);
     the statistics are printed at the end, as with --mode realtime."""
-    from .pacing import Runner
-    from .tuning.server import TuningServer
+    from ..run.pacing import Runner
+    from ..tuning.server import TuningServer
 
     stats = _tick_stats(sim, keep_series)
     runner = Runner(sim, stats, steps=steps)
@@ -250,7 +250,7 @@ def cmd_install_service(args: argparse.Namespace) -> int:
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    from .compiler import compile_file
+    from ..build.compiler import compile_file
     from .report import describe
 
     model = compile_file(args.graph, _parse_sets(args.set), args.target)
@@ -259,7 +259,7 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 def cmd_blocks(args: argparse.Namespace) -> int:
-    from . import registry
+    from ..api import registry
     from .reference import block_reference, block_summary
 
     if args.type:
@@ -282,7 +282,7 @@ def cmd_schema(args: argparse.Namespace) -> int:
 
 
 def cmd_draw(args: argparse.Namespace) -> int:
-    from .compiler import compile_file
+    from ..build.compiler import compile_file
     from .draw import render, to_dot
 
     model = compile_file(args.graph, _parse_sets(args.set), args.target)
@@ -317,7 +317,7 @@ def cmd_export_c(args: argparse.Namespace) -> int:
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
-    from .tuning.client import run
+    from ..tuning.client import run
 
     return run(args)
 
@@ -419,14 +419,14 @@ def build_parser() -> argparse.ArgumentParser:
     schema = sub.add_parser("schema", help="JSON Schema of the graph format, for editors")
     schema.add_argument("-o", "--output", help="write to FILE instead of standard output")
     schema.set_defaults(func=cmd_schema)
-    from .tuning.client import add_parser as add_tune_parser
+    from ..tuning.client import add_parser as add_tune_parser
 
     add_tune_parser(sub, cmd_tune)  # servolink tune URL list | get | set | watch
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    from .scheduler import RunError
+    from ..run.scheduler import RunError
 
     parser = build_parser()
     try:

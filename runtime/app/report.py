@@ -2,8 +2,8 @@
 and tunable parameters of a compiled model (after Simulink's timing legend)."""
 from __future__ import annotations
 
-from .model import Model
-from .sampletime import CONSTANT
+from ..build.model import Model
+from ..api.sampletime import CONSTANT
 
 
 def describe(model: Model) -> str:

@@ -17,10 +17,10 @@ from typing import Any
 
 import yaml
 
-from .errors import GraphError
-from .flatten import FlatBlock, FlatGraph, Source
-from .graph import Where
-from .sampletime import INHERIT
+from ..api.errors import GraphError
+from ..build.flatten import FlatBlock, FlatGraph, Source
+from ..build.graph import Where
+from ..api.sampletime import INHERIT
 
 SIGNALS = "signals.npz"
 

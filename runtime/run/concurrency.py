@@ -13,7 +13,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 
-from .model import CompiledBlock, Model
+from ..build.model import CompiledBlock, Model
 
 
 def unit_of(path: str) -> str:

@@ -56,10 +56,10 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from .block import EndOfRun
-from .errors import GraphError
-from .model import CompiledBlock, Model
-from .sampletime import TickRate, hit_subset
+from ..api.block import EndOfRun
+from ..api.errors import GraphError
+from ..build.model import CompiledBlock, Model
+from ..api.sampletime import TickRate, hit_subset
 from .scheduler import Clock, RunError, Simulator
 
 _NOTHING = object()

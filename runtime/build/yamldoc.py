@@ -13,7 +13,7 @@ from typing import Any
 import yaml
 from yaml.constructor import ConstructorError, SafeConstructor
 
-from .errors import GraphError
+from ..api.errors import GraphError
 
 MAX_FILE_BYTES = 1024 * 1024  # graph files are kilobytes; PyYAML reads ~40k values a second
 MAX_VALUES = 50_000  # after alias expansion

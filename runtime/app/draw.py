@@ -4,9 +4,9 @@ from __future__ import annotations
 import shutil
 import subprocess
 
-from .errors import GraphError
-from .model import Model
-from .sampletime import CONSTANT
+from ..api.errors import GraphError
+from ..build.model import Model
+from ..api.sampletime import CONSTANT
 
 
 def _quote(text: str) -> str:

@@ -10,11 +10,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from . import registry
-from .errors import GraphError
+from ..api import registry
+from ..api.errors import GraphError
 from .flatten import FlatBlock, FlatGraph, Source
 from .graph import Where
-from .sampletime import CONSTANT, INHERIT, Rate
+from ..api.sampletime import CONSTANT, INHERIT, Rate
 
 
 @dataclass

@@ -12,12 +12,12 @@ from typing import Any
 
 import networkx as nx
 
-from . import sampletime
-from .errors import GraphError
+from ..api import sampletime
+from ..api.errors import GraphError
 from .flatten import FlatGraph, flatten
 from .model import CompiledBlock, Model, SignalInfo
 from .rates import check_transitions, propagate
-from .sampletime import CONSTANT, TickRate
+from ..api.sampletime import CONSTANT, TickRate
 
 
 def compile_file(path: str, sets: dict[str, Any] | None = None,

@@ -12,10 +12,10 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Any
 
-from .block import Block
-from .errors import GraphError, suggest
+from ..api.block import Block
+from ..api.errors import GraphError, suggest
 from .graph import Where
-from .sampletime import CONSTANT, Rate, TickRate
+from ..api.sampletime import CONSTANT, Rate, TickRate
 from .workspace import Entry
 
 

@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from .errors import GraphError
-from .model import Model
+from ..api.errors import GraphError
+from ..build.model import Model
 
 
 def default_signals(model: Model) -> list[str]:

@@ -27,7 +27,7 @@ from __future__ import annotations
 import os
 
 from . import yamldoc
-from .errors import GraphError, suggest
+from ..api.errors import GraphError, suggest
 from .graph import GraphSpec, Where, parse_block, parse_link
 from .yamldoc import Map, Seq
 

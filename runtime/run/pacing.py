@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from .block import Block
+from ..api.block import Block
 from .scheduler import Simulator
 
 IDLE, RUNNING, PAUSED, STOPPED = "idle", "running", "paused", "stopped"

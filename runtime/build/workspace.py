@@ -15,7 +15,7 @@ import re
 from dataclasses import dataclass, field
 from typing import Any
 
-from .errors import GraphError, suggest
+from ..api.errors import GraphError, suggest
 from .yamldoc import Map, Seq
 
 REFERENCE = re.compile(r"\$([A-Za-z_][A-Za-z0-9_]*)\Z")

@@ -1,6 +1,6 @@
 """The block library reference and the graph JSON Schema, both generated from the registry.
 
-`python -m servolink.runtime.reference docs/blocks.md` rewrites the reference page;
+`python -m servolink.runtime.app.reference docs/blocks.md` rewrites the reference page;
 tests/test_reference.py fails when the committed page and the registry disagree.
 """
 from __future__ import annotations
@@ -8,9 +8,9 @@ from __future__ import annotations
 import sys
 from typing import Any
 
-from . import registry
-from .block import Block
-from .graph import BLOCK_KEYS, FORMAT_VERSION, TOP_KEYS
+from ..api import registry
+from ..api.block import Block
+from ..build.graph import BLOCK_KEYS, FORMAT_VERSION, TOP_KEYS
 
 
 def _ports(block_cls: type[Block]) -> tuple[list, list, bool]:
@@ -73,7 +73,7 @@ def reference_page() -> str:
     for cls in blocks.values():
         families.setdefault(cls.family, []).append(cls)
     lines = ["# Block reference", "",
-             "Generated from the block registry by `python -m servolink.runtime.reference "
+             "Generated from the block registry by `python -m servolink.runtime.app.reference "
              "docs/blocks.md`; do not edit by hand (a test compares it with the registry).", ""]
     for family in sorted(families):
         lines += [f"## {family}", ""]

@@ -1,0 +1,1 @@
+"""The block API: what a block is written against."""

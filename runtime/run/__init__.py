@@ -1,0 +1,1 @@
+"""Running a compiled Model: the schedulers, real-time pacing, recording and logs."""
