@@ -1,0 +1,1 @@
+"""Building: from a YAML graph file to a compiled, checked Model."""
