@@ -3,8 +3,6 @@ import textwrap
 
 import pytest
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-GRAPHS = os.path.join(REPO, "graphs")
 
 
 @pytest.fixture

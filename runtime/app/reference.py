@@ -1,7 +1,7 @@
 """The block library reference and the graph JSON Schema, both generated from the registry.
 
 `python -m servolink.runtime.app.reference docs/blocks.md` rewrites the reference page;
-tests/test_reference.py fails when the committed page and the registry disagree.
+tests/unit/runtime/app/test_reference.py fails when the committed page and the registry disagree.
 """
 from __future__ import annotations
 

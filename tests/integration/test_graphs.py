@@ -6,8 +6,8 @@ import numpy as np
 from servolink.runtime.run.scheduler import Simulator
 from servolink.runtime.build.compiler import compile_file
 from servolink.runtime.app.cli import main
+from tests.paths import GRAPHS
 
-GRAPHS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "graphs")
 
 
 def test_counter_from_primitives_counts_like_counter_limited():

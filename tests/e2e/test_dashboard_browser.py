@@ -30,10 +30,11 @@ import urllib.request
 from pathlib import Path
 
 import pytest
+from tests.paths import REPO
 
 pytestmark = pytest.mark.browser
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(REPO)
 GRAPH = "graphs/red_object_localization.yaml"
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
                  "--disable-component-update", "--disable-sync", "--no-first-run"]

@@ -14,6 +14,7 @@ from urllib.parse import parse_qs, urlsplit
 import pytest
 
 from servolink.runtime.app.cli import main
+from tests.paths import REPO
 
 MODEL = {
     "name": "stub", "file": "stub.yaml", "base_period": 0.1, "version": 3, "tick": 40,
@@ -320,7 +321,7 @@ def real_server():
     from servolink.runtime.run.scheduler import Simulator
     from servolink.runtime.tuning.server import TuningServer
 
-    graph = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+    graph = os.path.join(REPO,
                          "graphs", "pid_first_order.yaml")
     sim = Simulator(compile_file(graph))
     runner = Runner(sim)

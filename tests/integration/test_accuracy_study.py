@@ -6,8 +6,8 @@ import os
 import sys
 
 import pytest
+from tests.paths import REPO
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 STUDY_PATH = os.path.join(REPO, "benchmarks", "accuracy_study.py")
 
 

@@ -17,8 +17,8 @@ from servolink.runtime.run.pacing import Runner, TickStats
 from servolink.runtime.api.params import Param
 from servolink.runtime.run.scheduler import Simulator
 from servolink.runtime.run.signal_log import default_signals
+from tests.paths import GRAPHS
 
-GRAPHS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "graphs")
 
 
 class Busy(Block):

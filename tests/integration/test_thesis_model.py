@@ -7,8 +7,8 @@ import pytest
 from servolink.runtime.run.scheduler import Simulator
 from servolink.runtime.build.compiler import compile_file
 from servolink.runtime.app.cli import main
+from tests.paths import REPO
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 THESIS = os.path.join(REPO, "graphs", "red_object_localization.yaml")
 # The default scene, copied from the graph file (thesis test positions, metres).
 TRUTH = np.array([[0.30, 0.08, 0.08], [0.45, -0.05, 0.019], [0.75, 0.08, -0.046],

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from servolink.runtime.app.cli import main
+from tests.paths import REPO
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 THESIS = os.path.join(REPO, "graphs", "red_object_localization.yaml")
 
 

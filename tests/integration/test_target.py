@@ -12,8 +12,8 @@ from servolink.runtime.api.errors import GraphError
 from servolink.runtime.run.scheduler import Simulator
 from servolink.runtime.build.compiler import compile_file
 from servolink.runtime.app.cli import main
+from tests.paths import REPO
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 THESIS = os.path.join(REPO, "graphs", "red_object_localization.yaml")
 PAN_LOOP = os.path.join(REPO, "graphs", "pan_servo_loop.yaml")
 PI = os.path.join(REPO, "graphs", "targets", "pi.yaml")

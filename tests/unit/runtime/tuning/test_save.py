@@ -9,6 +9,7 @@ from servolink.runtime.api.errors import GraphError
 from servolink.runtime.tuning.params_file import load_params_file, write_params_file
 from servolink.runtime.tuning.save import save_tuned
 from servolink.runtime.tuning.yaml_values import flow
+from tests.paths import REPO
 
 SUB = """\
 servolink: 1
@@ -276,7 +277,7 @@ def test_params_files_round_trip(tmp_path):
 
 def test_the_thesis_model_saves_hsv_bounds_per_instance(tmp_path):
     import shutil
-    repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    repo = REPO
     shutil.copy(os.path.join(repo, "graphs", "red_object_localization.yaml"), tmp_path)
     shutil.copytree(os.path.join(repo, "graphs", "subsystems"), tmp_path / "subsystems")
     graph = str(tmp_path / "red_object_localization.yaml")

@@ -1,7 +1,7 @@
 """The FMU block, against small co-simulation FMUs (FMI 2.0 and 3.0) written by hand here:
 C source + modelDescription.xml, compiled with the system C compiler against the FMI
 headers that fmpy ships, zipped. The exported servolink controller is tested in
-tests/test_sil.py.
+tests/e2e/test_sil.py.
 
 The model ("acc"): state s (0 at start), per doStep(t, h):
     s += h * u;  y = k * s + offset + bias.in;  count += 1;  t_end = t + h
@@ -20,6 +20,7 @@ import zipfile
 import fmpy
 import pytest
 
+from tests.paths import GRAPHS
 from servolink.runtime.api.errors import GraphError
 from servolink.runtime.run.scheduler import RunError, Simulator
 from servolink.runtime.build.compiler import compile_file
@@ -506,8 +507,7 @@ def test_the_thesis_graph_runs_without_fmpy(tmp_path):
     code = ("import sys; sys.modules['fmpy'] = None\n"
             "from servolink.runtime.app.cli import main\n"
             "sys.exit(main(['run', sys.argv[1], '--steps', '3']))")
-    graph = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "graphs",
-                         "red_object_localization.yaml")
+    graph = os.path.join(GRAPHS, "red_object_localization.yaml")
     done = subprocess.run([sys.executable, "-c", code, graph], cwd=tmp_path,
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr

@@ -12,8 +12,9 @@ from servolink.runtime.api.errors import GraphError
 from servolink.runtime.run.scheduler import Simulator
 from servolink.runtime.build.compiler import compile_file
 from servolink.runtime.api.testing import make_block, simulate
+from tests.paths import REPO
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+ROOT = REPO
 LOOP = os.path.join(ROOT, "graphs", "pan_servo_loop.yaml")
 FRAME = 0.05
 PX_PER_DEG = 554.2562584220407 * math.pi / 180  # f_px * pi / 180

@@ -13,8 +13,9 @@ import yaml
 
 from servolink.runtime.run.scheduler import Simulator
 from servolink.runtime.build.compiler import compile_file
+from tests.paths import REPO
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+ROOT = REPO
 LOOP = os.path.join(ROOT, "graphs", "pan_servo_loop.yaml")
 SCENARIOS = {
     "step": {},

@@ -9,8 +9,8 @@ import pytest
 
 from servolink.runtime.api import registry
 from servolink.runtime.app.reference import reference_page
+from tests.paths import REPO
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def test_block_reference_page_is_up_to_date():

@@ -7,8 +7,8 @@ import sys
 import numpy as np
 
 from servolink.runtime.app.cli import main
+from tests.paths import REPO
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PID = os.path.join(REPO, "graphs", "pid_first_order.yaml")
 
 

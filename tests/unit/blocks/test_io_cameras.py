@@ -16,8 +16,8 @@ from servolink.runtime.build.compiler import compile_file
 from servolink.runtime.app.cli import main
 from servolink.runtime.api.errors import GraphError
 from servolink.runtime.api.testing import make_block, simulate
+from tests.paths import REPO
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 H, W = 24, 32
 STEP = 4  # grey level per frame index: index = round(level / STEP)
 
