@@ -29,7 +29,7 @@ def test_every_block_lives_in_its_family_folder():
 def test_a_built_wheel_holds_every_package_folder(tmp_path):
     """The package list is derived (setup.py): build a real wheel and compare what it
     holds with the folders that have an __init__.py."""
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation",
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps",
                     "-w", str(tmp_path), REPO], check=True, capture_output=True)
     (wheel,) = tmp_path.glob("servolink-*.whl")
     with zipfile.ZipFile(wheel) as archive:
