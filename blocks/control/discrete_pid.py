@@ -11,7 +11,7 @@ _AW_NONE, _AW_CLAMP, _AW_BACK = range(3)
 
 class DiscretePID(Block):
     """Discrete PID controller with derivative filter, output limits, anti-windup,
-    tracking and external reset (SEMANTICS.md section 8, after Simulink's Discrete PID
+    tracking and external reset (docs/semantics.md section 8, after Simulink's Discrete PID
     Controller).
 
     Forms (PID-1), with IF(z), DF(z) the integrator and filter formulas of PID-2:

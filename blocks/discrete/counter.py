@@ -33,7 +33,7 @@ class Counter(Block):
 
     Recursions, with s the stored count, L the limit, R a reset event, E a count event
     (E is every sample when count_on is free_running), inc(x) = x+1 > L ? 0 : x+1 and
-    I the initial count (0 by default: then these are exactly SEMANTICS.md CT-5):
+    I the initial count (0 by default: then these are exactly docs/semantics.md CT-5):
       state (default, Counter Limited):  c[k] = s[k];
           s[k+1] = R ? I : E ? inc(s[k]) : s[k]        (a reset shows one sample late)
       reset_feedthrough (DSP Counter, "reset first, then count"): b = R ? I : s[k];

@@ -68,7 +68,7 @@ class FMU(Block):
     starts at t; for an FMU exported by servolink (one doStep = one tick of its own
     scheduler, outputs computed from the inputs just set) they equal the outputs its
     subsystem computes at t. Every input is direct feedthrough, as Simulink treats an
-    imported co-simulation FMU (SEMANTICS.md AL-8): a feedback loop around an FMU block
+    imported co-simulation FMU (docs/semantics.md AL-8): a feedback loop around an FMU block
     needs a UnitDelay (or another block without feedthrough) in the loop. The FMU's
     time starts at the block's first sample hit (its rate's offset) and advances by Ts
     per tick. Before the first tick the outputs read the variables' start values.

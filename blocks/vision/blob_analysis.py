@@ -20,7 +20,7 @@ class BlobAnalysis(Block):
     Blobs are the connected components of the nonzero pixels (`connectivity` 4 or 8).
     Blobs with area outside [min_area, max_area], and with exclude_border those whose
     bounding box touches the image edge, are dropped (they do not count). The rest are
-    sorted by `order` (SEMANTICS.md BA-5) and the first `max_blobs` are reported:
+    sorted by `order` (docs/semantics.md BA-5) and the first `max_blobs` are reported:
       column_major: by first pixel met scanning down columns, left to right (MATLAB
                     bwlabel / Simulink order): smallest u, then smallest v in that column;
       row_major:    by first pixel met scanning along rows (OpenCV order): smallest v,
@@ -78,7 +78,7 @@ class BlobAnalysis(Block):
                      doc="largest area kept (pixel count)")
     max_blobs = Param("int", 50, min=1, tunable=True, doc="most blobs reported (after order)")
     order = Param("choice", "column_major", choices=("column_major", "row_major", "area_desc"),
-                  tunable=True, doc="order of the rows (SEMANTICS.md BA-5)")
+                  tunable=True, doc="order of the rows (docs/semantics.md BA-5)")
     exclude_border = Param("bool", False, tunable=True,
                            doc="drop blobs whose bounding box touches the image border")
     connectivity = Param("int", 8, tunable=True, doc="4 or 8")

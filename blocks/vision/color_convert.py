@@ -23,7 +23,7 @@ CONVERSIONS = {
 class ColorConvert(Block):
     """Colour space conversion of an image: image_out = cvtColor(image, conversion).
 
-    OpenCV's `cv2.cvtColor` with OpenCV's 8-bit scales (SEMANTICS.md CS-3): for uint8
+    OpenCV's `cv2.cvtColor` with OpenCV's 8-bit scales (docs/semantics.md CS-3): for uint8
     input, HSV has H = hue_deg / 2 in 0..179, S and V in 0..255; a computed hue of 180
     wraps to 0. Gray is 0.299 R + 0.587 G + 0.114 B. Lab and YCrCb are OpenCV's 8-bit
     encodings. Float32 input is converted too (HSV then has H in degrees 0..360, S and V in

@@ -19,7 +19,7 @@ class HSVThreshold(Block):
     """Threshold an HSV image into a binary mask, and optionally a soft weight image.
 
     mask = 255 where (H in any hue range) and s_lo <= S <= s_hi and v_lo <= V <= v_hi,
-    all bounds inclusive (SEMANTICS.md CS-5), else 0. Input in OpenCV's 8-bit HSV
+    all bounds inclusive (docs/semantics.md CS-5), else 0. Input in OpenCV's 8-bit HSV
     (H 0..179, S and V 0..255, as ColorConvert BGR2HSV gives). Thresholds are given in
     `scale` opencv8 (H in 0..180, S and V in 0..255) or unit (all in [0, 1], as MATLAB's
     rgb2hsv: H_cv = 180 H, S_cv = 255 S, V_cv = 255 V, bounds rounded inward). A hue range

@@ -19,7 +19,7 @@ class Morphology(Block):
 
     erode: min of the input under the structuring element's 1-cells; dilate: max under
     the reflected element; open = erode then dilate; close = dilate then erode, each with
-    the same element (SEMANTICS.md MO-1, MO-4). `ops` are applied in order: the thesis
+    the same element (docs/semantics.md MO-1, MO-4). `ops` are applied in order: the thesis
     uses [close, open] (fill holes, then remove specks; MO-A shows the order matters).
     Borders (MO-5): OpenCV's default constant border is +inf for erosion and -inf for
     dilation, so pixels outside the image never erode an object touching the border and

@@ -1,4 +1,4 @@
-"""Sample-time propagation and rate-transition checks (SEMANTICS.md ST-4, RT-1, RT-9).
+"""Sample-time propagation and rate-transition checks (docs/semantics.md ST-4, RT-1, RT-9).
 
 Inherited blocks take the rate of their inputs (the fastest, when they differ; constant
 inputs do not count); a stateless block fed only by constants is constant; a block with

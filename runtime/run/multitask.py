@@ -1,6 +1,6 @@
 """Multi-tasking (`servolink run --tasking multi`): each rate group in its own thread.
 
-After SEMANTICS.md ST-9..ST-12 and RT-5..RT-12. Task 0 (the fastest rate group) runs in
+After docs/semantics.md ST-9..ST-12 and RT-5..RT-12. Task 0 (the fastest rate group) runs in
 the calling thread, the *driver*, which is also the base-rate clock: a real-time Runner
 (runtime/pacing.py) paces it exactly as it paces the single-tasking Simulator. Every
 slower task has its own thread, released by the driver at its sample hits, as

@@ -1,4 +1,4 @@
-"""The multi-rate, single-tasking, fixed-step scheduler (SEMANTICS.md ST-7, ST-8).
+"""The multi-rate, single-tasking, fixed-step scheduler (docs/semantics.md ST-7, ST-8).
 
 At base tick k every task (rate group) with a sample hit runs, fastest first: its output
 phase over its blocks in execution order, then its update phase. The clock (which tick is

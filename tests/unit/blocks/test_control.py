@@ -1,6 +1,6 @@
-"""Block-level tests of blocks/control against SEMANTICS.md section 8 and hand-worked values.
+"""Block-level tests of blocks/control against docs/semantics.md section 8 and hand-worked values.
 
-Every expected number is written out literally (copied from the tables of SEMANTICS.md
+Every expected number is written out literally (copied from the tables of docs/semantics.md
 or worked by hand in the comments); none is computed with the code under test. The last
 test cross-checks two realisations of one system (TF and state space) on random inputs.
 """

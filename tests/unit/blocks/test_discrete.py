@@ -1,6 +1,6 @@
 """Block-level tests of the discrete family (expected values worked out by hand).
 
-The Counter tables are copied literally from SEMANTICS.md section 4 (worked examples
+The Counter tables are copied literally from docs/semantics.md section 4 (worked examples
 CT-A, CT-B, CT-C); do not compute them with the code under test.
 """
 import math
@@ -11,7 +11,7 @@ from servolink.runtime.api import registry
 from servolink.runtime.api.errors import GraphError
 from servolink.runtime.api.testing import make_block, simulate
 
-# -- Counter: SEMANTICS.md worked examples ---------------------------------------------
+# -- Counter: docs/semantics.md worked examples ---------------------------------------------
 
 CT_A_LIMITED = [0, 1, 2, 3, 0, 1, 2, 3, 0, 1]       # Counter Limited, uplimit = 3
 CT_A_FREE = [0, 1, 2, 3, 0, 1, 2, 3, 0, 1]          # Counter Free-Running, Nbits = 2

@@ -1,6 +1,6 @@
 """Block-level tests of the vision family, expected values worked out by hand.
 
-The colour test pixels, MO-A and BA-A are copied literally from SEMANTICS.md sections 5,
+The colour test pixels, MO-A and BA-A are copied literally from docs/semantics.md sections 5,
 6 and 7; do not compute them with the code under test.
 """
 import math
@@ -35,7 +35,7 @@ def test_registered_with_datasheets():
         assert f"type: {name}" in doc
 
 
-# -- SEMANTICS.md 6: colour test pixels (RGB input) -------------------------------------
+# -- docs/semantics.md 6: colour test pixels (RGB input) -------------------------------------
 # (RGB, OpenCV (H, S, V), red with the thesis thresholds?)
 PIXELS = [
     ((255, 0, 0), (0, 255, 255), True),
@@ -144,7 +144,7 @@ def test_color_convert_shapes_and_buffer_reuse():
         run(make_block("ColorConvert", conversion="BGR2GRAY"), a)
 
 
-# -- SEMANTICS.md 7: MO-A --------------------------------------------------------------
+# -- docs/semantics.md 7: MO-A --------------------------------------------------------------
 MO_A = """
 ..........
 ..........
@@ -230,7 +230,7 @@ def test_morphology_parameter_errors(params, name):
         make_block("Morphology", **params)
 
 
-# -- SEMANTICS.md 5: BA-A --------------------------------------------------------------
+# -- docs/semantics.md 5: BA-A --------------------------------------------------------------
 BA_A = """
 .....###
 .....###
@@ -239,7 +239,7 @@ BA_A = """
 .##.....
 .###....
 """
-# 0-based OpenCV values (SEMANTICS.md BA-A, bullet 1)
+# 0-based OpenCV values (docs/semantics.md BA-A, the table)
 BL_CENTROID, BL_BOX = [12 / 7, 29 / 7], [1, 3, 3, 3]   # bottom-left: [1.7143 4.1429]
 TR_CENTROID, TR_BOX = [6.0, 0.5], [5, 0, 3, 2]          # top-right
 

@@ -1,4 +1,4 @@
-"""Scheduler semantics: sample hits, rate transitions (SEMANTICS.md ST-A, RT-A, RT-B),
+"""Scheduler semantics: sample hits, rate transitions (docs/semantics.md ST-A, RT-A, RT-B),
 phases, durations, logging and staged parameter changes."""
 import numpy as np
 import pytest
