@@ -1,6 +1,7 @@
 """The generated documentation and packaging cannot drift from the code."""
 import os
 import re
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -29,8 +30,14 @@ def test_every_block_lives_in_its_family_folder():
 def test_a_built_wheel_holds_every_package_folder(tmp_path):
     """The package list is derived (setup.py): build a real wheel and compare what it
     holds with the folders that have an __init__.py."""
+    source = tmp_path / "source"  # setuptools writes build/ beside the sources: a copy
+    tracked = subprocess.run(["git", "ls-files"], cwd=REPO, capture_output=True, text=True,
+                             check=True).stdout.split()
+    for name in tracked:
+        (source / name).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(os.path.join(REPO, name), source / name)
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps",
-                    "-w", str(tmp_path), REPO], check=True, capture_output=True)
+                    "-w", str(tmp_path), str(source)], check=True, capture_output=True)
     (wheel,) = tmp_path.glob("servolink-*.whl")
     with zipfile.ZipFile(wheel) as archive:
         held = {os.path.dirname(n).replace("/", ".") for n in archive.namelist()
