@@ -6,6 +6,10 @@ from servolink.runtime.api.block import Block, In
 from servolink.runtime.api.params import Param
 
 AXES = ("x", "y", "z")
+COLUMNS = (["object", "found", "frames"]
+           + [f"{kind}_{axis}_{unit}" for axis in AXES
+              for kind, unit in (("true", "m"), ("est", "m"), ("err", "mm"), ("err", "pct"))]
+           + ["status"])
 
 
 class LocalizationReport(Block):
@@ -16,7 +20,9 @@ class LocalizationReport(Block):
     pairs first). The run's mean estimate per object is compared with its true position:
     the table gives both, the error in millimetres, and the error as a percentage of the
     true coordinate (the thesis's figure of merit; shown only where |true| >= 5 mm), and
-    how many frames found the object. With `csv`, the same table is written to a file.
+    how many frames found the object; an object no frame found is listed as not detected.
+    With `csv`, the same table is written to a file (replacing any older one), also when
+    nothing was detected.
     Positions are in the rig frame (x forward, y left, z up), metres.
     Ports: estimates xyz (K x 3, NaN rows ignored), valid (K, optional), truth (N x 3).
     Sample time: inherited. Feedthrough: all.
@@ -53,6 +59,7 @@ class LocalizationReport(Block):
             self.sums = np.zeros((len(truth), 3))
             self.found = np.zeros(len(truth), dtype=int)
         self.frames += 1
+        self._truth = truth
         if not len(est) or not len(truth):
             return
         dist = np.linalg.norm(truth[:, None, :] - est[None, :, :], axis=2)
@@ -66,7 +73,6 @@ class LocalizationReport(Block):
             taken_e.add(j)
             self.sums[i] += est[j]
             self.found[i] += 1
-        self._truth = truth
 
     def rows(self) -> list[dict]:
         """One row per true object: truth, mean estimate, errors, detection count."""
@@ -84,6 +90,7 @@ class LocalizationReport(Block):
                 row[f"err_{axis}_mm"] = float((mean[a] - true[a]) * 1000)
                 row[f"err_{axis}_pct"] = float(abs(mean[a] - true[a]) / abs(true[a]) * 100) \
                     if abs(true[a]) >= 0.005 else math.nan
+            row["status"] = "detected" if n else "not detected"
             rows.append(row)
         return rows
 
@@ -93,7 +100,16 @@ class LocalizationReport(Block):
 
         lines = ["object  true x / y / z (m)        estimated x / y / z (m)   "
                  "error x / y / z (mm)      error x / y / z (%)   found"]
-        for r in self.rows():
+        rows = self.rows()
+        if not rows:
+            lines.append("     -  no object in the ground truth" if self.frames
+                         else "     -  no frame was run")
+        for r in rows:
+            if not r["found"]:
+                lines.append(
+                    f"{r['object']:>6}  " + " ".join(f"{r[f'true_{a}_m']:7.4f}" for a in AXES)
+                    + "   not detected".ljust(75) + f"0/{r['frames']}")
+                continue
             lines.append(
                 f"{r['object']:>6}  " + " ".join(f"{r[f'true_{a}_m']:7.4f}" for a in AXES)
                 + "   " + " ".join(f"{r[f'est_{a}_m']:7.4f}" for a in AXES)
@@ -103,16 +119,16 @@ class LocalizationReport(Block):
         return "\n".join(lines)
 
     def stop(self):
+        # Always report, also when nothing was detected: the table says so, and the CSV
+        # is rewritten so that an older run's file is never left as this run's result.
         rows = self.rows()
-        if not rows:
-            return
         if not self.quiet:
             print(self.table(), flush=True)
         if self.csv:
             folder = os.path.dirname(os.path.abspath(self.csv))
             os.makedirs(folder, exist_ok=True)
-            keys = list(rows[0])
             with open(self.csv, "w") as handle:
-                handle.write(",".join(keys) + "\n")
+                handle.write(",".join(COLUMNS) + "\n")
                 for r in rows:
-                    handle.write(",".join(repr(r[k]) for k in keys) + "\n")
+                    handle.write(",".join(r[k] if isinstance(r[k], str) else repr(r[k])
+                                          for k in COLUMNS) + "\n")
