@@ -10,7 +10,10 @@ from ..api.sampletime import CONSTANT
 
 
 def _quote(text: str) -> str:
-    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    """A DOT string of plain text: backslashes and quotes escaped once, and each line break
+    written as DOT's line break escape (backslash n)."""
+    return ('"' + text.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n")
+            + '"')
 
 
 def to_dot(model: Model) -> str:
@@ -29,7 +32,7 @@ def to_dot(model: Model) -> str:
         for path in paths:
             cb = model.by_path[path]
             rate = "constant" if cb.rate == CONSTANT else str(cb.rate)
-            label = f"{path.rsplit('/', 1)[-1]}\\n{cb.block.type_name}\\n{rate}"
+            label = f"{path.rsplit('/', 1)[-1]}\n{cb.block.type_name}\n{rate}"
             style = ", style=dashed" if cb.inserted else ""
             lines.append(f"{indent}{_quote(path)} [label={_quote(label)}{style}];")
         if prefix:
