@@ -9,7 +9,6 @@ from __future__ import annotations
 import csv
 import json
 import os
-import tempfile
 from typing import Any
 
 import numpy as np
@@ -41,15 +40,32 @@ def _stack(values: list[Any]) -> tuple[np.ndarray, np.ndarray | None]:
 
 
 def _atomic_write(path: str, write: Any, suffix: str) -> None:
+    """Write to a temporary file beside `path`, then rename it over `path`. The temporary
+    file is created with mode 0666 less the umask, as open() would create the log itself
+    (mkstemp's 0600 would stay on the renamed file); it is removed if anything fails."""
     folder = os.path.dirname(os.path.abspath(path))
+    temp = None
     try:
         os.makedirs(folder, exist_ok=True)
-        handle, temp = tempfile.mkstemp(dir=folder, suffix=suffix)
-        os.close(handle)
+        while temp is None:
+            name = os.path.join(folder, f".{os.path.basename(path)}.{os.urandom(4).hex()}"
+                                        f"{suffix}")
+            try:
+                os.close(os.open(name, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+                temp = name
+            except FileExistsError:
+                continue
         write(temp)
         os.replace(temp, path)
+        temp = None
     except OSError as exc:
         raise GraphError(f"cannot write the log: {exc.strerror}", file=path) from None
+    finally:
+        if temp is not None:
+            try:
+                os.remove(temp)
+            except OSError:
+                pass
 
 
 def write_log(path: str, recorded: dict[str, tuple[np.ndarray, list[Any]]]) -> None:
