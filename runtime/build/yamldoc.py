@@ -157,6 +157,51 @@ class _Builder:
                               "never interpreted")
 
 
+def _syntax_error(exc: yaml.MarkedYAMLError, text: str) -> tuple[int | None, str]:
+    """The line (1-based) of a syntax error's mistake, and what to say about it.
+
+    PyYAML's problem mark is where it noticed the error, which for an unfinished construct
+    is past the mistake, usually on a later line: an unclosed quote or a key without its
+    ':' is found at the next line or the end of the file, so for those the construct's
+    start (the context mark) is the mistake. An unclosed '[' or '{' is noticed where
+    block-level text resumes (a line indented no deeper than the bracket's own line, or
+    the end of the file); the bracket should have closed on the last line of content
+    before that. Other errors (indentation, tabs, stray colons) are at the problem mark.
+    """
+    problem = exc.problem or exc.context or "invalid YAML"
+    pmark, cmark = exc.problem_mark, exc.context_mark
+    if pmark is None:
+        return (cmark.line + 1 if cmark else None), problem
+    line = pmark.line + 1
+    context = exc.context or ""
+    if cmark is None or cmark.line >= pmark.line:
+        return line, problem
+    if context.startswith(("while scanning a quoted scalar", "while scanning a simple key")):
+        return cmark.line + 1, problem
+    if context.startswith(("while parsing a flow sequence", "while parsing a flow mapping")):
+        lines = text.splitlines()
+
+        def content(i: int) -> bool:  # 0-based; not blank, not only a comment
+            return i < len(lines) and bool(lines[i].strip()) \
+                and not lines[i].lstrip().startswith("#")
+
+        def indent(i: int) -> int:
+            return len(lines[i]) - len(lines[i].lstrip(" "))
+
+        opened = cmark.line
+        resumed = next((i for i in range(opened + 1, pmark.line + 1)
+                        if content(i) and indent(i) <= indent(opened)), None)
+        if resumed is None and content(pmark.line):
+            return line, problem  # noticed inside the brackets: the mistake is there
+        end = pmark.line if resumed is None else resumed
+        last = next(i for i in range(end - 1, opened - 1, -1) if i == opened or content(i))
+        bracket = "[" if "sequence" in context else "{"
+        where = "at the end of the file" if pmark.line >= len(lines) else f"on line {line}"
+        return last + 1, (f"the '{bracket}' opened on line {opened + 1} is not closed "
+                          f"({problem} {where})")
+    return line, problem
+
+
 def load_text(text: str, file: str) -> Any:
     """Parse YAML text; every failure is a GraphError naming file and line."""
     if len(text) > MAX_FILE_BYTES:
@@ -172,9 +217,7 @@ def load_text(text: str, file: str) -> Any:
     try:
         node = loader.get_single_node()
     except yaml.MarkedYAMLError as exc:
-        mark = exc.problem_mark or exc.context_mark
-        line = mark.line + 1 if mark else None
-        problem = exc.problem or exc.context or "invalid YAML"
+        line, problem = _syntax_error(exc, text)
         raise GraphError(f"YAML syntax error: {problem}", file=file, line=line,
                          hint="check indentation, colons and brackets near this line") from None
     except yaml.YAMLError as exc:
