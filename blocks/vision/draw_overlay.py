@@ -10,6 +10,48 @@ from ._common import describe, reuse
 _FIELDS = dict(x=1.0, y=-0.5, z=0.25, x_cm=100.0, y_cm=-50.0, z_cm=25.0, i=0, u=1.0, v=2.0)
 
 
+def ink_box(text: str, scale: float, thickness: int) -> tuple[int, int, int, int] | None:
+    """The pixels cv2.putText inks for `text` (Hershey simplex, anti-aliased), as an
+    inclusive box (left, top, right, bottom) relative to the text origin; None if the text
+    inks nothing. cv2.getTextSize gives the advance box, which the ink can leave: a 'j'
+    hooks 1 to 3 px left of the origin, so the ink is measured by drawing the text once on
+    a scratch mask sized from getTextSize."""
+    (w, h), base = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, thickness)
+    pad = h + thickness + 2
+    mask = np.zeros((h + base + 2 * pad, w + 2 * pad), np.uint8)
+    cv2.putText(mask, text, (pad, pad + h), cv2.FONT_HERSHEY_SIMPLEX, scale, 255, thickness,
+                cv2.LINE_AA)
+    rows, cols = np.nonzero(mask.any(axis=1))[0], np.nonzero(mask.any(axis=0))[0]
+    if not len(rows):
+        return None
+    return (int(cols[0]) - pad, int(rows[0]) - pad - h, int(cols[-1]) - pad,
+            int(rows[-1]) - pad - h)
+
+
+def fit_label(text: str, origin: tuple[int, int], shape: tuple[int, ...], scale: float,
+              thickness: int) -> tuple[tuple[int, int], float]:
+    """Where, and at what font scale, to draw `text` so that all its ink lies inside an
+    image of `shape`: the wanted origin (left, baseline) moved just enough to bring the
+    ink inside the frame; a label larger than the frame is first drawn smaller (the scale
+    reduced in proportion until its ink fits)."""
+    height, width = shape[:2]
+    box = ink_box(text, scale, thickness)
+    for _ in range(8):
+        if box is None:
+            return origin, scale
+        ink_w, ink_h = box[2] - box[0] + 1, box[3] - box[1] + 1
+        if ink_w <= width and ink_h <= height:
+            break
+        smaller = scale * min(width / ink_w, height / ink_h, 0.99)
+        box, scale = ink_box(text, smaller, thickness), smaller
+    if box is None:
+        return origin, scale
+    left, top, right, bottom = box
+    x = max(min(origin[0], width - 1 - right), -left)  # a label too big keeps its start
+    y = max(min(origin[1], height - 1 - bottom), -top)
+    return (x, y), scale
+
+
 class DrawOverlay(Block):
     """Draw blob results on a copy of a colour image: markers, boxes, circles, XYZ labels.
 
@@ -104,11 +146,9 @@ class DrawOverlay(Block):
                 u, v = float(centroids[k][0]), float(centroids[k][1])
                 text = self.label.format(x=x, y=y, z=z, x_cm=100 * x, y_cm=100 * y,
                                          z_cm=100 * z, i=k, u=u, v=v)
-                (w, h), base = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX,
-                                               self.font_scale, t)
                 # Beside the object, but kept inside the frame so no label is cut off.
-                left = min(max(round(u) + 6, 0), max(out.shape[1] - w, 0))
-                baseline = min(max(round(v) - 6, h), max(out.shape[0] - base, h))
-                cv2.putText(out, text, (left, baseline), cv2.FONT_HERSHEY_SIMPLEX,
-                            self.font_scale, color, t, cv2.LINE_AA)
+                origin, scale = fit_label(text, (round(u) + 6, round(v) - 6), out.shape,
+                                          self.font_scale, t)
+                cv2.putText(out, text, origin, cv2.FONT_HERSHEY_SIMPLEX, scale, color, t,
+                            cv2.LINE_AA)
         return out
