@@ -1,6 +1,13 @@
 """Multi-tasking: one thread per rate group, double-buffered rate transitions, the same
-logged values as single-tasking (ST-11), subrate overruns counted and skipped (ST-12)."""
-import os
+logged values as single-tasking (ST-11), subrate overruns counted and skipped (ST-12).
+
+No test here depends on how fast the machine is. Equivalence with single-tasking is
+checked in simulation mode (realtime=False), where a slower task that is still running at
+its next release is waited for, never skipped. Real-time behaviour (realtime=True: an
+overrunning release is counted and skipped) is checked with counters, on slow instances
+that are held by the test's own events (the Gate and WaitForFast blocks below), not by
+sleeping and hoping; the waits' timeouts only turn a hang into a failure."""
+import threading
 import time
 
 import numpy as np
@@ -19,6 +26,7 @@ from servolink.runtime.run.scheduler import Simulator
 from servolink.runtime.run.signal_log import default_signals
 from tests.paths import GRAPHS
 
+HANG_S = 30.0  # a wait longer than this is a hang (a bug), reported as a failure
 
 
 class Busy(Block):
@@ -34,11 +42,93 @@ class Busy(Block):
         return u
 
 
+class Progress:
+    """What the fast task has done, shared with the slower tasks' test blocks."""
+
+    def __init__(self):
+        self.cond = threading.Condition()
+        self.fast_tick = -1  # the last tick FastMark ran
+        self.gate_open = False
+
+    def wait(self, predicate, what):
+        with self.cond:
+            if not self.cond.wait_for(predicate, HANG_S):
+                raise RuntimeError(f"still waiting for {what} after {HANG_S} s")
+
+
+PROGRESS = Progress()
+
+
+class FastMark(Block):
+    """y = u; notes the tick it ran (a block of the fastest task)."""
+
+    family = "discrete"
+    inputs = (In("u"),)
+    outputs = (Out("y"),)
+    open_gate_at = Param("int", -1, doc="the tick at which it opens the Gate (-1: never)")
+
+    def output(self, u):
+        k = self._clock.tick
+        with PROGRESS.cond:
+            PROGRESS.fast_tick = k
+            if k == self.open_gate_at:
+                PROGRESS.gate_open = True
+            PROGRESS.cond.notify_all()
+        return u
+
+
+class WaitForFast(Block):
+    """y = u, once the fast task has run tick k + `ahead` (k: this instance's tick), the
+    last fast tick before this rate's next release when `ahead` is the ratio - 1. It
+    finishes only if the fast task runs beside it; ahead 0 does not wait."""
+
+    family = "discrete"
+    inputs = (In("u"),)
+    outputs = (Out("y"),)
+    ahead = Param("int", 0)
+
+    def start(self):
+        self.seen = []  # (own tick, fast tick seen on leaving)
+
+    def output(self, u):
+        k = self._clock.tick
+        if self.ahead:
+            PROGRESS.wait(lambda: PROGRESS.fast_tick >= k + self.ahead,
+                          f"fast tick {k + self.ahead} in the instance of tick {k}")
+        self.seen.append((k, PROGRESS.fast_tick))
+        return u
+
+
+class Gate(Block):
+    """y = u; its first instance waits until FastMark opens the gate."""
+
+    family = "discrete"
+    inputs = (In("u"),)
+    outputs = (Out("y"),)
+
+    def start(self):
+        self.ran = []  # the ticks of the instances that ran
+
+    def output(self, u):
+        if not self.ran:
+            PROGRESS.wait(lambda: PROGRESS.gate_open, "the gate to open")
+        self.ran.append(self._clock.tick)
+        return u
+
+
+TEST_BLOCKS = (Busy, FastMark, WaitForFast, Gate)
+
+
 @pytest.fixture(autouse=True)
-def test_blocks():
-    registry.register(Busy)
+def register_test_blocks():
+    """Register this module's test blocks (and a fresh Progress) for each test."""
+    global PROGRESS
+    PROGRESS = Progress()
+    for cls in TEST_BLOCKS:
+        registry.register(cls)
     yield
-    registry._registry.pop("Busy", None)
+    for cls in TEST_BLOCKS:
+        registry._registry.pop(cls.type_name, None)
 
 
 # Three rates, rate transitions both ways between each pair, a loop through them, state
@@ -118,49 +208,105 @@ def test_single_and_multi_tasking_log_identical_values(write_graph):
     assert multi.overruns == [0, 0, 0]
 
 
-def test_multi_tasking_in_real_time_matches_and_the_fast_task_is_not_held(write_graph):
-    path = _graph(write_graph, sleep2=0.03, rates=("0.01", "0.05", "0.1"))
-    names = default_signals(compile_file(path))
-    single = Simulator(compile_file(path), log=names)
+# Two rates, the slow one every 5 base ticks: the fast task marks its ticks, the slow
+# instance of tick k waits for the fast tick k + 4 (ahead: 4), a round trip through
+# both kinds of rate transition.
+BESIDE = """
+servolink: 1
+rate: 0.005
+blocks:
+  c: {type: Clock}
+  mark: {type: FastMark}
+  to_slow: {type: RateTransition, rate: 0.025}
+  work: {type: WaitForFast, rate: 0.025, params: {ahead: 4}}
+  back: {type: RateTransition, rate: 0.005, params: {initial: -1.0}}
+links: [c.y -> mark.u, mark.y -> to_slow.in, to_slow.out -> work.u, work.y -> back.in]
+"""
+
+
+def test_in_simulation_the_fast_task_runs_beside_a_slow_instance_and_values_match(
+        write_graph):
+    # Each slow instance finishes only once the fast task has run the four ticks after
+    # its release (it would wait forever if the fast task waited for it); the driver then
+    # waits for it at the next slow hit (simulation), so nothing is skipped and the
+    # values are single-tasking's, here worked out by hand: back.out is the ZOH of
+    # c.y = 0.005 k one slow period late, -1 during the first.
+    path = write_graph(BESIDE)
+    names = ["back.out", "work.y"]
+    single = Simulator(compile_file(path, {"work.ahead": 0}), log=names)
     single.run(steps=60)
-    multi = MultiTaskSimulator(compile_file(path), log=names, realtime=True)
+    multi = MultiTaskSimulator(compile_file(path), log=names)
+    assert multi.run(steps=60) == 60
+    assert multi.overruns == [0, 0]
+    assert _log(single) == _log(multi)
+    back = _log(multi)["back.out"][1]
+    assert back == [-1.0] * 5 + [5 * (k // 5 - 1) / 200 for k in range(5, 60)]  # t = k/200
+    seen = multi.model.by_path["work"].block.seen
+    assert [k for k, _ in seen] == list(range(0, 60, 5))
+    assert all(fast >= k + 4 for k, fast in seen)
+
+
+def test_in_real_time_every_slow_hit_is_run_or_counted_as_an_overrun(write_graph):
+    # The same graph paced in real time (realtime=True). Whether a slow instance is still
+    # running at its next release depends on the machine, so the test counts instead:
+    # every one of the 12 slow hits of ticks 0..59 is either released (and its instance
+    # runs, always after the four fast ticks that follow it: the fast task is never
+    # held) or skipped and counted; the fast task runs all 60 ticks.
+    path = write_graph(BESIDE)
+    multi = MultiTaskSimulator(compile_file(path), log=["back.out", "c.y"], realtime=True)
     stats = TickStats(multi)
     multi.monitor = stats.record
     multi.on_overrun = stats.subrate_overrun
-    start = time.monotonic()
-    Runner(multi, stats, steps=60).run()
-    elapsed = time.monotonic() - start
-    # the slow group's 30 ms of work per 100 ms runs beside the 10 ms fast ticks
-    assert elapsed < 1.5
-    if not any(multi.overruns):  # a loaded machine may overrun; then values may differ
-        assert _log(single) == _log(multi)
-    assert stats.snapshot()[0]["median_ms"] < 10
+    assert Runner(multi, stats, steps=60).run() == 60
+    seen = multi.model.by_path["work"].block.seen
+    ran = [k for k, _ in seen]
+    assert len(ran) + multi.overruns[1] == 12
+    assert multi.overruns[0] == 0 and ran[0] == 0
+    assert set(ran) <= set(range(0, 60, 5)) and ran == sorted(ran)
+    assert all(fast >= k + 4 for k, fast in seen)
+    assert stats.ticks == 60
+    # the pacer's own overruns (late ticks) are added to these, never the other way
+    assert stats.snapshot()[1]["overruns"] >= multi.overruns[1]
+    assert stats.skipped >= multi.overruns[1]
+    # integrity: back.out only ever holds a value that c.y had at a released slow hit
+    log = _log(multi)
+    sampled = {k / 200 for k in ran}  # c.y = t = k / 200 s
+    assert set(log["back.out"][1]) <= sampled | {-1.0}
 
 
-def test_a_subrate_overrun_is_counted_and_its_release_skipped(write_graph):
+@pytest.mark.parametrize("paced", [False, True], ids=["back_to_back", "paced"])
+def test_a_subrate_overrun_is_counted_and_its_release_skipped(write_graph, paced):
+    # The slow instance released at tick 0 is held until the fast task opens the gate at
+    # tick 49, the last of the run: the slow hits at ticks 5, 10, ..., 45 all find it
+    # running, so exactly 9 releases are skipped and counted (real time), while the fast
+    # task runs every tick (it never waits for the slow one). The instance finishes when
+    # the run stops; its value never reached back.out, which keeps its initial 0.
     path = write_graph("""
         servolink: 1
-        rate: 0.01
+        rate: 0.005
         blocks:
           c: {type: Clock}
-          to_slow: {type: RateTransition, rate: 0.05}
-          work: {type: Busy, rate: 0.05, params: {seconds: 0.12}}
-          back: {type: RateTransition, rate: 0.01}
-        links: [c.y -> to_slow.in, to_slow.out -> work.u, work.y -> back.in]
+          mark: {type: FastMark, params: {open_gate_at: 49}}
+          to_slow: {type: RateTransition, rate: 0.025}
+          work: {type: Gate, rate: 0.025}
+          back: {type: RateTransition, rate: 0.005}
+        links: [c.y -> mark.u, mark.y -> to_slow.in, to_slow.out -> work.u, work.y -> back.in]
     """)
     multi = MultiTaskSimulator(compile_file(path), log=["back.out", "c.y"], realtime=True)
     stats = TickStats(multi)
     multi.monitor = stats.record
     multi.on_overrun = stats.subrate_overrun
-    start = time.monotonic()
-    assert Runner(multi, stats, steps=50).run() == 50
-    elapsed = time.monotonic() - start
-    # 10 slow releases, each instance takes 2.4 slow periods: most releases are skipped,
-    # while the fast task keeps its pace (no burst, no waiting for the slow one)
-    assert 3 <= multi.overruns[1] <= 9
-    assert stats.snapshot()[1]["overruns"] == multi.overruns[1]
-    assert multi.overruns[0] == 0
-    assert elapsed < 0.5 + 0.12 + 0.5
+    assert Runner(multi, stats, steps=50, paced=paced).run() == 50
+    assert multi.overruns == [0, 9]
+    assert multi.model.by_path["work"].block.ran == [0]
+    log = _log(multi)
+    assert log["back.out"][1] == [0.0] * 50
+    assert log["c.y"][1] == [k / 200 for k in range(50)]  # every fast tick ran
+    if not paced:  # back to back, the pacer has no overruns of its own to add
+        assert stats.snapshot()[1]["overruns"] == 9 and stats.skipped == 9
+        assert stats.snapshot()[0]["overruns"] == 0
+    else:
+        assert stats.snapshot()[1]["overruns"] >= 9 and stats.skipped >= 9
 
 
 def test_a_nondeterministic_transfer_is_rejected(write_graph):
