@@ -59,11 +59,43 @@ def block_reference(block_cls: type[Block]) -> str:
     return "\n".join(lines)
 
 
-def block_summary(blocks: dict[str, type[Block]]) -> str:
+_ABBREVIATIONS = ("e.g.", "i.e.", "cf.", "vs.", "approx.")
+
+
+def first_sentence(doc: str) -> str:
+    """A docstring's first sentence, whole: the first paragraph's lines joined, up to the
+    first '.', '!' or '?' that is followed by a space (or ends the paragraph) outside
+    brackets and backquotes and is not an abbreviation's. Without one, the whole first
+    paragraph; one that introduces a display with ':' ends with '.' instead."""
+    text = " ".join(doc.strip().split("\n\n")[0].split())
+    depth, code = 0, False
+    for i, ch in enumerate(text):
+        if ch == "`":
+            code = not code
+        elif code:
+            continue
+        elif ch in "([{":
+            depth += 1
+        elif ch in ")]}":
+            depth = max(depth - 1, 0)
+        elif ch in ".!?" and depth == 0 and (i + 1 == len(text) or text[i + 1] == " "):
+            if text[: i + 1].rsplit(" ", 1)[-1].lower() not in _ABBREVIATIONS:
+                return text[: i + 1]
+    return text[:-1] + "." if text.endswith(":") else text
+
+
+def block_summary(blocks: dict[str, type[Block]], width: int = 100) -> str:
+    """One row per block: type, family and the first sentence of its docstring, wrapped
+    within `width` columns under the summary column (never cut)."""
+    import textwrap
+
     rows = []
     for name, cls in blocks.items():
-        first = cls.doc().splitlines()[0] if cls.doc() else ""
-        rows.append(f"{name:<26} {cls.family:<9} {first}")
+        head = f"{name:<26} {cls.family:<9} "
+        rows.append(textwrap.fill(first_sentence(cls.doc()), width=width,
+                                  initial_indent=head, subsequent_indent=" " * len(head),
+                                  break_long_words=False, break_on_hyphens=False)
+                    if cls.doc() else head.rstrip())
     return "\n".join(rows) + "\n\n`servolink blocks TYPE` prints one block's reference."
 
 
