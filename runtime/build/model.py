@@ -93,7 +93,7 @@ class Model:
                 if decl.tunable:
                     found.append((f"{cb.path}.{name}", decl, getattr(cb.block, name)))
         for name, entry in self.workspace.items():
-            if self._workspace_tunable(entry) is None:
+            if self.workspace_tunable(entry) is None:
                 found.append((name, entry, entry.value))
         return found
 
@@ -101,13 +101,14 @@ class Model:
         return [s for s in self.signals if not s.internal]
 
     # -- parameter changes ----------------------------------------------------------
-    def _workspace_dependents(self, entry: Entry) -> list[tuple[CompiledBlock, str]]:
+    def workspace_dependents(self, entry: Entry) -> list[tuple[CompiledBlock, str]]:
+        """The block parameters (block, parameter name) whose value uses the entry."""
         return [(cb, name) for cb in self.blocks for name, deps in cb.param_deps.items()
                 if entry in deps]
 
-    def _workspace_tunable(self, entry: Entry) -> str | None:
+    def workspace_tunable(self, entry: Entry) -> str | None:
         """None when every parameter that uses the entry is tunable, else the culprit."""
-        for cb, name in self._workspace_dependents(entry):
+        for cb, name in self.workspace_dependents(entry):
             if not cb.block.params[name].tunable:
                 return f"{cb.path}.{name}"
         return None
@@ -121,7 +122,7 @@ class Model:
         for name, value in changes.items():
             if name in self.workspace:
                 entry = self.workspace[name]
-                culprit = self._workspace_tunable(entry)
+                culprit = self.workspace_tunable(entry)
                 if require_tunable and culprit:
                     raise GraphError(f"workspace parameter '{name}' is not tunable",
                                      path=name, hint=f"it sets {culprit}, which only changes "

@@ -208,17 +208,25 @@ class Runner:
         self._pending_steps = 0
         self._stepped = 0  # single steps completed (for step() waiters)
         self._anchor = True  # re-anchor the release grid before the next tick
+        self._ticking = False  # a tick is running (pause() waits for its end)
+        self._thread: threading.Thread | None = None  # the thread in run()
         self.error: BaseException | None = None
         self.finished = threading.Event()
 
     # -- control (any thread) -----------------------------------------------------------
-    def pause(self) -> None:
+    def pause(self, timeout: float | None = 5.0) -> bool:
+        """Pause at the next tick boundary: no tick starts after this returns, and a
+        running tick has finished (waited for up to `timeout`; False if it had not)."""
         with self._cond:
             if self.state in (RUNNING, IDLE) and not self._stop:
                 self._start_paused = self.state == IDLE
                 if self.state == RUNNING:
                     self.state = PAUSED
             self._cond.notify_all()
+            if threading.current_thread() is self._thread:  # from inside a tick
+                return not self._ticking
+            return self._cond.wait_for(lambda: not self._ticking or self.state == STOPPED,
+                                       timeout)
 
     def resume(self) -> None:
         with self._cond:
@@ -254,6 +262,7 @@ class Runner:
     def run(self) -> int:
         """Run until stopped; return the number of ticks run. Stops the simulator."""
         handlers = self._install_signal_handlers()
+        self._thread = threading.current_thread()
         ran = 0
         try:
             self.sim.start()
@@ -306,8 +315,18 @@ class Runner:
                         self.stats.late(time.monotonic() - release)
             if self.follow is not None and not single:
                 self.follow(max(2 * period, 0.5))
+            with cond:
+                if not single and (self.state == PAUSED or self._stop):
+                    continue  # paused or stopped while waiting for the release or a frame
+                self._ticking = True
             k = sim.next_tick
-            if not sim.tick():
+            try:
+                more = sim.tick()
+            finally:
+                with cond:
+                    self._ticking = False
+                    cond.notify_all()
+            if not more:
                 break  # a source ran out (EndOfRun)
             ran += 1
             if single:

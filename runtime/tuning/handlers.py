@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import asyncio
 import concurrent.futures
-import importlib
 import threading
 import time
 from pathlib import Path
@@ -24,6 +23,7 @@ from ..run.scheduler import Simulator
 from .monitor import Monitor
 from .names import Names
 from .replies import ApiError, TooBig, json_reply, plain
+from .save import save_tuned
 from .security import Gate, read_body
 
 MAX_NAMES = 256  # parameters in one request
@@ -113,9 +113,9 @@ class Api:
             except TooBig:
                 value = None
             entries.append({"name": name, "value": value,
-                            "tunable": model._workspace_tunable(entry) is None,
+                            "tunable": model.workspace_tunable(entry) is None,
                             "used_by": [f"{cb.path}.{p}"
-                                        for cb, p in model._workspace_dependents(entry)]})
+                                        for cb, p in model.workspace_dependents(entry)]})
         rates = [{"period": float(t.period * model.base_period),
                   "offset": float(t.offset * model.base_period),
                   "name": model.rate_of_task(t)} for t in model.tasks]
@@ -168,7 +168,7 @@ class Api:
         for name, value in changes.items():
             found = self.names.lookup(name)
             if found[0] == "workspace":
-                culprit = self.model._workspace_tunable(found[1])
+                culprit = self.model.workspace_tunable(found[1])
                 if culprit:
                     raise ApiError(409, f"workspace parameter '{name}' is not tunable",
                                    name=name, hint=f"it sets {culprit}, which only changes "
@@ -199,7 +199,7 @@ class Api:
             if name is None and exc.path in self.model.by_path:
                 cb = self.model.by_path[exc.path]
                 name = next((n for n in changes if n in self.model.workspace and any(
-                    b is cb for b, _ in self.model._workspace_dependents(
+                    b is cb for b, _ in self.model.workspace_dependents(
                         self.model.workspace[n]))), exc.path)
             raise ApiError(422, str(GraphError(exc.message, path=exc.path)), name=name,
                            hint=exc.hint) from None
@@ -265,8 +265,8 @@ class Api:
         if runner.state == STOPPED and action != "stop":
             raise ApiError(409, "the run has stopped", name="action",
                            hint="start the run again")
-        if action == "pause":
-            runner.pause()
+        if action == "pause":  # the reply's tick is the last one run: wait for its end
+            await self._in_pool(runner.pause, 5.0)
         elif action == "resume":
             runner.resume()
         elif action == "step":
@@ -290,14 +290,6 @@ class Api:
                            name="params_file",
                            hint="save a parameter set with the CLI client: servolink tune "
                                 "URL get > FILE")
-        try:
-            module = importlib.import_module("servolink.runtime.tuning.save")
-            save_tuned = module.save_tuned
-        except (ImportError, AttributeError):
-            return json_reply({"error": "saving is not available in this build "
-                                        "(servolink.runtime.tuning.save is missing)",
-                               "name": None, "hint": "the tuned values can be read with GET "
-                                                     "/api/params"}, 501)
         found = {name: self.names.lookup(name) for name in self.tuned}
         _, values = await self._in_pool(self._read_values, found)
 
