@@ -392,16 +392,9 @@ class CameraBlock(Block):
         return self.error(f"cannot open camera {device.name}: {reason}", param=name,
                           hint=f"{devices_text()}; {_DEVICE_HINT}")
 
-    def configure(self):
-        """Open every device once, so `servolink check` names one that cannot be opened."""
-        for name, device in self._devices():
-            capture, reason, _ = open_capture(device, self.backend)
-            if capture is None:
-                raise self._cannot_open(name, device, reason)
-            capture.release()
-
     # -- running ----------------------------------------------------------------------
     def start(self):
+        """Open the devices (never at build time: `servolink check` does not touch them)."""
         self.close_group()
         self._last_stats = None
         devices = self._devices()

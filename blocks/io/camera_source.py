@@ -28,7 +28,8 @@ class CameraSource(CameraBlock):
     counters (frames, skipped, stale_ticks, losses, reconnects, last_error); the run's
     end prints them.
 
-    A device that cannot be opened is an error at build time (`servolink check` too)
+    The device is opened when the run starts, never at build time (`servolink check`
+    shows the graph without touching it); one that cannot be opened then is an error
     naming it and listing the cameras that exist. Externally paced graphs: `wait_frame(
     timeout)` blocks until a frame newer than the last output arrives (see
     docs/cameras.md).

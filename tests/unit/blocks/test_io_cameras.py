@@ -179,14 +179,15 @@ def test_a_camera_that_cannot_be_opened_is_a_clear_error(tmp_path, capsys, devic
     graph.write_text(yaml.safe_dump({
         "servolink": 1, "name": "cam", "rate": 0.1,
         "blocks": {"cam": {"type": "CameraSource", "params": {"device": device}}}}))
-    for command in ("check", "run"):
-        assert main([command, str(graph)]) == 2
-        err = capsys.readouterr().err
-        assert "cannot open camera" in err and str(device) in err and "Traceback" not in err
-        if not camera.list_devices():
-            assert "no camera exists on this machine" in err
-        else:
-            assert "cameras present" in err
+    assert main(["check", str(graph)]) == 0  # check opens no device
+    assert "cannot open" not in capsys.readouterr().err
+    assert main(["run", str(graph)]) == 2
+    err = capsys.readouterr().err
+    assert "cannot open camera" in err and str(device) in err and "Traceback" not in err
+    if not camera.list_devices():
+        assert "no camera exists on this machine" in err
+    else:
+        assert "cameras present" in err
 
 
 def test_bad_parameters_are_named():
