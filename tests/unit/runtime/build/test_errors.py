@@ -1,31 +1,33 @@
 """User errors: each one is reported as `file:line: block path: what; what is accepted`.
 
-Every test writes its own graph files into tmp_path, runs `servolink check` (or `run`)
-in-process and checks the exit status (2), the file, the exact line (counted by hand in
-the YAML text below: the first line of each text is line 1), the offending name and,
-where one applies, the suggestion. No output may hold a traceback.
+Each graph case is a file under cases/ (run one by hand with `servolink check
+tests/unit/runtime/build/cases/links/to_missing_block.yaml`); the tables below give, per
+file, the line the message must point at (counted by hand in that file: its first line is
+line 1), the block path, the file the message points into when it is a subsystem's, and
+fragments of the message (the offending name, the suggestion, what is accepted). Every
+case runs `servolink check` (or `run`) in-process and checks the exit status (2) and that
+the message is one line on stderr with no traceback. Cases made of generated or binary
+text (alias bombs, deep nesting, huge files, junk bytes) and command-line mistakes stay
+inline below.
+
+Refusing hostile input quickly is checked by what the loader did, not by how long it
+took: how many YAML nodes PyYAML composed before the refusal (counted by wrapping
+yaml.composer.Composer.compose_node), against how many the file holds.
+benchmarks/hostile_yaml.py times the same inputs.
 """
 from __future__ import annotations
 
 import random
-import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+import yaml
+
 from servolink.runtime.app.cli import main
 
-# A small valid graph several tests start from.
-VALID = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step}
-  gain: {type: Gain, params: {k: 2.0}}
-  show: {type: Print}
-links:
-  - src.y -> gain.u
-  - gain.y -> show.u
-"""
+CASES = Path(__file__).parent / "cases"
+VALID = CASES / "valid.yaml"  # a small valid graph: src (Step) -> gain (Gain) -> show (Print)
 
 
 def write(tmp_path: Path, files: dict[str, str | bytes]) -> Path:
@@ -64,87 +66,195 @@ def at(tmp_path: Path, name: str, line: int) -> str:
     return f"error: {tmp_path / name}:{line}: "
 
 
-# -- YAML and the file format ----------------------------------------------------------
+@dataclass(frozen=True)
+class Case:
+    """A graph file under cases/ and what `servolink check` must say about it."""
 
-def test_yaml_syntax_error(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step}
-  show: type: Print
-links:
-  - src.y -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 5))
-    assert "YAML syntax error" in err and "mapping values are not allowed" in err
-    assert "indentation" in err  # the hint
+    graph: str  # the file checked, under cases/
+    line: int | None  # the line the message starts with; None: it names the file only
+    fragments: tuple  # each in the message; an item that is a tuple: one of its strings
+    block: str | None = None  # the block path right after "file:line: "
+    into: str | None = None  # the file the message points into, if not the graph
+    args: tuple = ()  # more command-line arguments
+
+    def __str__(self) -> str:
+        return self.graph.removesuffix(".yaml").removesuffix("/top")
 
 
-def test_yaml_unclosed_bracket(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step
-  show: {type: Print}
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert f"{tmp_path / 'g.yaml'}:" in err
-    assert "YAML syntax error" in err
+LINKS = "needs exactly one '->'"
+GRAPH_ERRORS = [
+    # -- YAML and the file format
+    Case("yaml/syntax_error.yaml", 5,
+         ("YAML syntax error", "mapping values are not allowed", "indentation")),  # the hint
+    Case("yaml/unclosed_bracket.yaml", None, ("YAML syntax error",)),
+    Case("yaml/tab_indentation.yaml", 3, ("YAML syntax error",)),
+    Case("yaml/missing_format_version.yaml", 1,
+         ("missing 'servolink:'", "servolink: 1")),  # what would be accepted
+    Case("yaml/wrong_format_version.yaml", 2, ("format version 2", "'servolink: 1'")),
+    Case("yaml/format_version_true.yaml", 1, ("format version True",)),
+    Case("yaml/not_a_mapping.yaml", 1, ("must be a mapping",)),
+    Case("yaml/empty.yaml", 1, ("mapping",)),
+    Case("yaml/unknown_top_level_key.yaml", 6, ("unknown key 'linkz'", "did you mean 'links'")),
+    Case("yaml/missing_blocks.yaml", 1, ("'blocks'",)),
+    Case("yaml/duplicate_key.yaml", 7, ("key 'gain' is given twice", "first on line 5")),
+    Case("yaml/duplicate_key_in_flow_mapping.yaml", 5, ("key 'k' is given twice",)),
+    Case("yaml/merge_key.yaml", 6, ("merge keys",)),
+    *[Case(f"yaml/tag_{name}.yaml", 8, ("YAML tag '", tag, "not allowed")) for name, tag in [
+        ("python_name", "python/name:os.system"),
+        ("python_object", "python/object:collections.OrderedDict"),
+        ("python_tuple", "python/tuple"), ("binary", "binary"), ("set", "set"),
+        ("omap", "omap"), ("custom", "!custom")]],
+    *[Case(f"yaml/tag_{kind}_unreadable.yaml", 8, (f"cannot read the value {value!r}",))
+      for kind, value in [("bool", "maybe"), ("int", "twelve"), ("float", "fast")]],
+    # -- blocks and parameters
+    Case("blocks/unknown_block_key.yaml", 7, ("unknown key 'parms'", "did you mean 'params'"),
+         "gain"),
+    Case("blocks/without_type_or_subsystem.yaml", 5, ("'type' or 'subsystem'",), "gain"),
+    Case("blocks/bad_block_name.yaml", 5, ("'2nd-gain'", "not a name")),
+    Case("blocks/unknown_type.yaml", 5, ("unknown block type 'Gian'", "did you mean 'Gain'"),
+         "gain"),
+    Case("blocks/unknown_type_after_params.yaml", 7, ("'Gian'", "'Gain'"), "gain"),
+    Case("blocks/type_not_a_string.yaml", 6, ("'type'", "block type name")),
+    Case("blocks/unknown_parameter.yaml", 9,
+         ("unknown parameter 'uper'", "did you mean 'upper'"), "limit"),
+    Case("blocks/parameter_of_wrong_type.yaml", 8,
+         ("parameter 'k'", "'fast'", "accepted: a number or a list of numbers"), "gain"),
+    Case("blocks/parameter_out_of_range.yaml", 7,
+         ("parameter 'bits'", "40 is out of range", "accepted: an integer in [1, 32]"), "count"),
+    Case("blocks/parameter_bad_choice.yaml", 6,
+         ("parameter 'op'", "'=<'", "did you mean '<'", "one of: !=, <, <=, ==, >, >="), "cmp"),
+    Case("blocks/cross_parameter_check.yaml", 5, ("parameter 'lower'", "lower <= upper"),
+         "limit"),
+    Case("blocks/period_of_too_many_base_ticks.yaml", 5, ("4294967296 base ticks",), "slow"),
+    # -- links and ports
+    Case("links/unknown_output_port.yaml", 7, ("Step 'src' has no output 'yy'",
+                                               "did you mean 'y'")),
+    Case("links/unknown_input_port.yaml", 10,
+         ("Sum 'err' has no input 'u3'", ("'u1' or 'u2'", "'u2' or 'u1'"))),
+    Case("links/from_an_input.yaml", 7, ("'show.u' is an input of Print",)),
+    Case("links/input_driven_twice.yaml", 9,
+         ("input 'show.u' is driven twice (first on line 8)", "Sum or a Switch")),
+    Case("links/input_driven_twice_in_one_link.yaml", 7, ("'show.u' is driven twice",)),
+    Case("links/input_not_driven.yaml", 5, ("input 'u' is not connected", "gain.u"), "gain"),
+    Case("links/to_missing_block.yaml", 9,
+         ("block 'gian' that does not exist", "did you mean 'gain'")),
+    Case("links/destination_missing_block.yaml", 7, ("'shwo'", "did you mean 'show'")),
+    # a bad link on line 7; "block.port" is what would be accepted
+    *[Case(f"links/syntax_{name}.yaml", 7, (fragment, "block.port")) for name, fragment in [
+        ("arrow_typo", LINKS),  # src.y => show.u
+        ("two_arrows", LINKS),  # src.y -> show.u -> show.u
+        ("port_with_a_dot", "'show.u.x'"),
+        ("empty_destination", "'' in link"),  # "src.y -> " (the line ends in a space)
+        ("nested_block_path", "nested block paths"),  # src/inner.y -> show.u
+        ("not_a_string", "a link must be a string")]],  # [src.y, show.u]
+    Case("links/links_not_a_list.yaml", 5, ("'links' must be a list",)),
+    Case("links/bare_port_name_in_top_level_graph.yaml", 8,
+         ("'sho' is not one of this graph's inputs",)),
+    # -- rates: a bad block rate on line 7, then one of the accepted forms is named
+    *[Case(f"rates/rate_{name}.yaml", 7,
+           (fragment, ("sample time is", "accepted", "constant")), "gain") for name, fragment in [
+        ("not_a_number", "'fast' is not a sample time"), ("negative", "must be positive"),
+        ("zero", "must be positive"), ("offset_too_large", "offset 0.2 s must satisfy"),
+        ("three_numbers", "is not [period, offset]"), ("a_mapping", "is not a number"),
+        ("nan", "not a finite period")]],
+    Case("rates/bad_top_level_rate.yaml", 7, ("top-level rate must be a period",)),
+    Case("rates/illegal_rate_transition.yaml", 7,
+         ("illegal rate transition", "'step.y' (0.1 s) drives 'gain.u' (1 s)",
+          "RateTransition with rate: 1.0", "auto_rate_transition"), "gain"),
+    Case("rates/rate_transition_without_rate.yaml", 5,
+         ("RateTransition needs its output rate",), "rt"),
+    Case("rates/no_rate_anywhere.yaml", 3, ("nothing gives it one", "rate:"), "src"),
+    # -- algebraic loops
+    Case("loops/algebraic_loop.yaml", 11,
+         ("algebraic loop: sum -> gain -> sum", "sum.y -> gain.u", "gain.y -> sum.u2",
+          "UnitDelay"), "sum"),
+    # -- workspace parameters
+    Case("workspace/unknown_name.yaml", 7,
+         ("'$gian_k' is not a workspace parameter", "did you mean 'gain_k'"), "gain"),
+    Case("workspace/unknown_name_in_arithmetic.yaml", 10,
+         ("'$scael' is not a workspace parameter",), "gain"),
+    *[Case(f"workspace/arithmetic_{name}.yaml", 7, (fragment,), "gain") for name, fragment in [
+        ("import", "uses something arithmetic does not allow"),  # $k * __import__('os')
+        ("incomplete", "is not an arithmetic expression"),  # $k +
+        ("division_by_zero", "division by zero"), ("too_large", "too large"),  # $k ** 1000
+        ("string", "does not allow")]],  # $k * 'a'
+    Case("workspace/refers_to_itself.yaml", None, ("refers to itself",)),
+    Case("workspace/value_of_wrong_type.yaml", 7, ("parameter 'k'", "'many'", "accepted"),
+         "gain"),
+    Case("workspace/bad_parameter_name.yaml", 5, ("'not-ok'",)),
+    # -- subsystems: subsystems/sub/scaler.yaml is the scaler the graphs there include
+    Case("subsystems/missing_file.yaml", 6,
+         ("scalr.yaml' does not exist", "did you mean 'scaler.yaml'"), "scale"),
+    Case("subsystem_includes_itself/top.yaml", 6, ("subsystem includes itself", "loop.yaml -> "),
+         "l/inner", into="subsystem_includes_itself/loop.yaml"),
+    Case("subsystems/including_itself.yaml", 5, ("subsystem includes itself",), "again"),
+    Case("subsystem_includes_itself_through_another/top.yaml", 8,
+         ("subsystem includes itself", "a.yaml -> ", "b.yaml -> "), "x/to_b/to_a",
+         into="subsystem_includes_itself_through_another/b.yaml"),
+    Case("subsystem_with_an_error/top.yaml", 6, ("did you mean 'Gain'",), "scale/g",
+         into="subsystem_with_an_error/scaler.yaml"),
+    Case("subsystems/unknown_port.yaml", 8,
+         ("subsystem 'scale' has no input 'uu'", "did you mean 'u'")),
+    Case("subsystems/input_not_connected.yaml", 5,
+         ("input 'u' of subsystem 'scaler' is not connected", "scale.u"), "scale"),
+    Case("subsystem_output_not_driven/top.yaml", None,
+         ("scale: ", "output 'z' of subsystem 'scaler' is not driven inside it"),
+         into="subsystem_output_not_driven/scaler.yaml"),
+    Case("subsystem_bad_inner_port_name/top.yaml", 8,
+         ("'uu' is not one of this graph's inputs", "did you mean 'u'"), "scale",
+         into="subsystem_bad_inner_port_name/scaler.yaml"),
+    Case("subsystem_port_listed_twice/top.yaml", 5, ("port 'u' is listed twice",),
+         into="subsystem_port_listed_twice/scaler.yaml"),
+    Case("subsystems/override_of_missing_parameter.yaml", 8,
+         ("subsystem 'scaler' has no parameter 'gian'", "did you mean 'gain'"), "scale"),
+    Case("subsystems/instance_with_a_rate.yaml", 7, ("no rate of its own",), "scale"),
+    # the bad value is used inside the subsystem, on line 8 of the scaler
+    Case("subsystems/override_of_wrong_type.yaml", 8, ("parameter 'k'", "'lots'"), "scale/g",
+         into="subsystems/sub/scaler.yaml"),
+    # -- --set: reported where the workspace value is used
+    Case("set/workspace_gain.yaml", 7,
+         ("parameter 'k'", "['a', 'b'] is not a regular list of numbers",
+          "accepted: a number or a list of numbers"), "gain", args=("--set", "gain_k=[a, b]")),
+]
 
 
-def test_yaml_tab_indentation(tmp_path, capsys):
-    text = "servolink: 1\nblocks:\n\tsrc: {type: Step}\n"
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 3))
-    assert "YAML syntax error" in err
+@pytest.mark.parametrize("case", GRAPH_ERRORS, ids=str)
+def test_graph_error_names_file_line_and_block(case, capsys):
+    err = fails(capsys, ["check", str(CASES / case.graph), *case.args])
+    where = CASES / (case.into or case.graph)
+    if case.line is None:
+        assert f"{where}:" in err, err
+    else:
+        prefix = f"error: {where}:{case.line}: " + (f"{case.block}: " if case.block else "")
+        assert err.startswith(prefix), err
+    for fragment in case.fragments:
+        options = (fragment,) if isinstance(fragment, str) else fragment
+        assert any(option in err for option in options), (fragment, err)
 
 
-def test_missing_format_version(tmp_path, capsys):
-    text = """\
-rate: 0.1
-blocks:
-  src: {type: Step}
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 1))
-    assert "missing 'servolink:'" in err
-    assert "servolink: 1" in err  # what would be accepted
+PASSING = [  # (graph, more arguments): `servolink check` accepts them
+    ("valid.yaml", ()),
+    ("valid.yaml", ("--set", "gain.k=3")),
+    ("loops/unit_delay_breaks_the_loop.yaml", ()),
+    ("subsystems/works.yaml", ()),  # sub/scaler.yaml with its gain set to 3
+]
+INCLUDED = {  # subsystem files no table names: checked through the graphs including them
+    "subsystems/sub/scaler.yaml", "subsystem_includes_itself_through_another/a.yaml"}
 
 
-def test_wrong_format_version(tmp_path, capsys):
-    text = """\
-# a comment first, so the version is on line 2
-servolink: 2
-rate: 0.1
-blocks:
-  src: {type: Step}
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 2))
-    assert "format version 2" in err and "'servolink: 1'" in err
+@pytest.mark.parametrize("graph, args", PASSING)
+def test_valid_graph_passes(graph, args, capsys):
+    assert main(["check", str(CASES / graph), *args]) == 0
+    capsys.readouterr()
 
 
-def test_format_version_true_is_not_1(tmp_path, capsys):
-    text = "servolink: true\nblocks:\n  src: {type: Step}\n"
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 1))
-    assert "format version True" in err
+def test_every_case_file_is_checked():
+    named = {c.graph for c in GRAPH_ERRORS} | {c.into for c in GRAPH_ERRORS if c.into}
+    named |= {graph for graph, _ in PASSING} | INCLUDED | {"set/counter.yaml"}
+    assert {str(p.relative_to(CASES)) for p in CASES.rglob("*.yaml")} == named
 
 
-def test_not_a_mapping(tmp_path, capsys):
-    err = check_fails(tmp_path, capsys, {"g.yaml": "- servolink: 1\n- blocks\n"})
-    assert err.startswith(at(tmp_path, "g.yaml", 1))
-    assert "must be a mapping" in err
-
-
-def test_empty_file(tmp_path, capsys):
-    err = check_fails(tmp_path, capsys, {"g.yaml": "# nothing here\n"})
-    assert err.startswith(at(tmp_path, "g.yaml", 1))
-    assert "mapping" in err
-
+# -- not graph files -------------------------------------------------------------------
 
 def test_missing_file(tmp_path, capsys):
     err = fails(capsys, ["check", str(tmp_path / "nosuch.yaml")])
@@ -156,1130 +266,43 @@ def test_folder_instead_of_file(tmp_path, capsys):
     assert str(tmp_path) in err and "folder" in err
 
 
-def test_unknown_top_level_key(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step}
-  show: {type: Print}
-linkz:
-  - src.y -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 6))
-    assert "unknown key 'linkz'" in err
-    assert "did you mean 'links'" in err
+# -- --set and other command-line values (on cases/valid.yaml) --------------------------
 
-
-def test_unknown_block_key(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step}
-  gain:
-    type: Gain
-    parms: {k: 2}
-  show: {type: Print}
-links:
-  - src.y -> gain.u
-  - gain.y -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 7) + "gain: ")
-    assert "unknown key 'parms'" in err
-    assert "did you mean 'params'" in err
-
-
-def test_missing_blocks(tmp_path, capsys):
-    err = check_fails(tmp_path, capsys, {"g.yaml": "servolink: 1\nrate: 0.1\nlinks: []\n"})
-    assert err.startswith(at(tmp_path, "g.yaml", 1))
-    assert "'blocks'" in err
-
-
-def test_block_without_type_or_subsystem(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step}
-  gain: {params: {k: 2}}
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 5) + "gain: ")
-    assert "'type' or 'subsystem'" in err
-
-
-def test_bad_block_name(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step}
-  2nd-gain: {type: Gain}
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 5))
-    assert "'2nd-gain'" in err and "not a name" in err
-
-
-def test_duplicate_key_in_mapping(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step}
-  gain: {type: Gain, params: {k: 2.0}}
-  show: {type: Print}
-  gain: {type: Gain, params: {k: 3.0}}
-links:
-  - src.y -> gain.u
-  - gain.y -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 7))
-    assert "key 'gain' is given twice" in err and "first on line 5" in err
-
-
-def test_duplicate_key_in_flow_mapping(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step}
-  gain: {type: Gain, params: {k: 2.0, k: 3.0}}
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 5))
-    assert "key 'k' is given twice" in err
-
-
-# -- blocks, parameters, ports ---------------------------------------------------------
-
-def test_unknown_block_type_suggests(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step}
-  gain: {type: Gian, params: {k: 2.0}}
-  show: {type: Print}
-links:
-  - src.y -> gain.u
-  - gain.y -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 5) + "gain: ")
-    assert "unknown block type 'Gian'" in err
-    assert "did you mean 'Gain'" in err
-
-
-def test_unknown_block_type_points_at_type_line(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step}
-  gain:
-    params: {k: 2.0}
-    type: Gian
-  show: {type: Print}
-links:
-  - src.y -> gain.u
-  - gain.y -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 7) + "gain: ")
-    assert "'Gian'" in err and "'Gain'" in err
-
-
-def test_type_is_not_a_string(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step}
-  gain:
-    type: [Gain]
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 6))
-    assert "'type'" in err and "block type name" in err
-
-
-def test_unknown_parameter_suggests(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step}
-  limit:
-    type: Saturation
-    params:
-      lower: -1
-      uper: 1
-  show: {type: Print}
-links:
-  - src.y -> limit.u
-  - limit.y -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 9) + "limit: ")
-    assert "unknown parameter 'uper'" in err
-    assert "did you mean 'upper'" in err
-
-
-def test_parameter_of_wrong_type(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step}
-  gain:
-    type: Gain
-    params:
-      k: fast
-  show: {type: Print}
-links:
-  - src.y -> gain.u
-  - gain.y -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 8) + "gain: ")
-    assert "parameter 'k'" in err and "'fast'" in err
-    assert "accepted: a number or a list of numbers" in err
-
-
-def test_parameter_out_of_range(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-blocks:
-  count:
-    type: Counter
-    params: {mode: free_running,
-             bits: 40}
-  show: {type: Print}
-links:
-  - count.count -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 7) + "count: ")
-    assert "parameter 'bits'" in err and "40 is out of range" in err
-    assert "accepted: an integer in [1, 32]" in err
-
-
-def test_parameter_bad_choice_suggests(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-blocks:
-  a: {type: Step}
-  b: {type: Step}
-  cmp: {type: Relational, params: {op: "=<"}}
-  show: {type: Print}
-links:
-  - a.y -> cmp.a
-  - b.y -> cmp.b
-  - cmp.y -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 6) + "cmp: ")
-    assert "parameter 'op'" in err and "'=<'" in err
-    assert "did you mean '<'" in err and "one of: !=, <, <=, ==, >, >=" in err
-
-
-def test_cross_parameter_check(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step}
-  limit: {type: Saturation, params: {lower: 2, upper: 1}}
-  show: {type: Print}
-links:
-  - src.y -> limit.u
-  - limit.y -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 5) + "limit: ")
-    assert "parameter 'lower'" in err and "lower <= upper" in err
-
-
-def test_unknown_output_port_suggests(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step}
-  show: {type: Print}
-links:
-  - src.yy -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 7))
-    assert "Step 'src' has no output 'yy'" in err
-    assert "did you mean 'y'" in err
-
-
-def test_unknown_input_port_suggests(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-blocks:
-  a: {type: Step}
-  b: {type: Step}
-  err: {type: Sum, params: {signs: "+-"}}
-  show: {type: Print}
-links:
-  - a.y -> err.u1
-  - b.y -> err.u3
-  - err.y -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 10))
-    assert "Sum 'err' has no input 'u3'" in err
-    assert "'u1' or 'u2'" in err or "'u2' or 'u1'" in err
-
-
-def test_link_from_an_input(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step}
-  show: {type: Print}
-links:
-  - show.u -> src.y
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 7))
-    assert "'show.u' is an input of Print" in err
-
-
-def test_input_driven_twice(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-blocks:
-  a: {type: Step}
-  b: {type: Sine}
-  show: {type: Print}
-links:
-  - a.y -> show.u
-  - b.y -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 9))
-    assert "input 'show.u' is driven twice (first on line 8)" in err
-    assert "Sum or a Switch" in err
-
-
-def test_input_driven_twice_in_one_link(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-blocks:
-  a: {type: Step}
-  show: {type: Print}
-links:
-  - a.y -> show.u, show.u
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 7))
-    assert "'show.u' is driven twice" in err
-
-
-def test_input_not_driven(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step}
-  gain: {type: Gain, params: {k: 2.0}}
-  show: {type: Print}
-links:
-  - gain.y -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 5) + "gain: ")
-    assert "input 'u' is not connected" in err
-    assert "gain.u" in err
-
-
-def test_link_to_missing_block_suggests(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step}
-  gain: {type: Gain}
-  show: {type: Print}
-links:
-  - src.y -> gain.u
-  - gian.y -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 9))
-    assert "block 'gian' that does not exist" in err
-    assert "did you mean 'gain'" in err
-
-
-def test_link_destination_missing_block(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step}
-  show: {type: Print}
-links:
-  - src.y -> shwo.u
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 7))
-    assert "'shwo'" in err and "did you mean 'show'" in err
-
-
-@pytest.mark.parametrize("link, fragment", [
-    ("src.y => show.u", "needs exactly one '->'"),
-    ("src.y -> show.u -> show.u", "needs exactly one '->'"),
-    ("src.y -> show.u.x", "'show.u.x'"),
-    ("src.y -> ", "'' in link"),
-    ("src/inner.y -> show.u", "nested block paths"),
-    ("[src.y, show.u]", "a link must be a string"),
+@pytest.mark.parametrize("value, fragments", [
+    ("nosuch.k=1", ["--set nosuch.k: no such parameter",
+                    # nothing is close to 'nosuch.k': the valid names are listed instead
+                    "a block parameter 'block.param' or a workspace parameter: gain.k, "
+                    "show.format"]),
+    ("gian.k=1", ["--set gian.k: no such parameter", "did you mean 'gain.k'"]),
+    ("gain.k=abc", ["parameter 'k'", "'abc'", "accepted: a number or a list of numbers"]),
+    ("gain.k", ["--set 'gain.k' is not NAME=VALUE", "--set pid.P=2.5"]),
+    ("gain.k=", ["--set gain.k: the value is empty"]),
+    ("gain.k=[1, 2", ["--set gain.k: cannot read the value '[1, 2'"]),
+    ("gain.k=\x1b[2J", ["--set gain.k: cannot read the value"]),  # a control character
 ])
-def test_bad_link_syntax(tmp_path, capsys, link, fragment):
-    text = f"""\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {{type: Step}}
-  show: {{type: Print}}
-links:
-  - {link}
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 7))
-    assert fragment in err
-    assert "block.port" in err  # what would be accepted
-
-
-def test_links_not_a_list(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step}
-links: src.y -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 5))
-    assert "'links' must be a list" in err
-
-
-def test_bare_port_name_in_top_level_graph(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step}
-  show: {type: Print}
-links:
-  - src.y -> show.u
-  - sho -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 8))
-    assert "'sho' is not one of this graph's inputs" in err
-
-
-# -- rates -----------------------------------------------------------------------------
-
-@pytest.mark.parametrize("rate, fragment", [
-    ("fast", "'fast' is not a sample time"),
-    ("-0.5", "must be positive"),
-    ("0", "must be positive"),
-    ("[0.1, 0.2]", "offset 0.2 s must satisfy"),
-    ("[0.1, 0, 3]", "is not [period, offset]"),
-    ("{period: 1}", "is not a number"),
-    (".nan", "not a finite period"),
-])
-def test_bad_rate_value(tmp_path, capsys, rate, fragment):
-    text = f"""\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {{type: Step}}
-  gain:
-    type: Gain
-    rate: {rate}
-  show: {{type: Print}}
-links:
-  - src.y -> gain.u
-  - gain.y -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 7) + "gain: ")
-    assert fragment in err
-    assert "sample time is" in err or "accepted" in err or "constant" in err
-
-
-def test_bad_top_level_rate(tmp_path, capsys):
-    text = """\
-servolink: 1
-blocks:
-  src: {type: Step}
-  show: {type: Print}
-links:
-  - src.y -> show.u
-rate: inherit
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 7))
-    assert "top-level rate must be a period" in err
-
-
-def test_illegal_rate_transition(tmp_path, capsys):
-    text = """\
-servolink: 1
-blocks:
-  step: {type: Step, rate: 0.1}
-  gain: {type: Gain, rate: 1.0}
-  show: {type: Print}
-links:
-  - step.y -> gain.u
-  - gain.y -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 7) + "gain: ")
-    assert "illegal rate transition" in err
-    assert "'step.y' (0.1 s) drives 'gain.u' (1 s)" in err
-    assert "RateTransition with rate: 1.0" in err and "auto_rate_transition" in err
-
-
-def test_rate_transition_without_rate(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step}
-  rt: {type: RateTransition}
-  show: {type: Print}
-links:
-  - src.y -> rt.in
-  - rt.out -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 5) + "rt: ")
-    assert "RateTransition needs its output rate" in err
-
-
-def test_no_rate_anywhere(tmp_path, capsys):
-    text = """\
-servolink: 1
-blocks:
-  src: {type: Step}
-  show: {type: Print}
-links:
-  - src.y -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 3) + "src: ")
-    assert "nothing gives it one" in err and "rate:" in err
-
-
-# -- algebraic loops -------------------------------------------------------------------
-
-def test_algebraic_loop_names_its_blocks(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-blocks:
-  ref: {type: Step}
-  sum: {type: Sum, params: {signs: "+-"}}
-  gain: {type: Gain, params: {k: 0.5}}
-  show: {type: Print}
-links:
-  - ref.y -> sum.u1
-  - sum.y -> gain.u, show.u
-  - gain.y -> sum.u2
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 11) + "sum: ")
-    assert "algebraic loop: sum -> gain -> sum" in err
-    assert "sum.y -> gain.u" in err and "gain.y -> sum.u2" in err
-    assert "UnitDelay" in err
-
-
-def test_a_unit_delay_breaks_the_loop(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-blocks:
-  ref: {type: Step}
-  sum: {type: Sum, params: {signs: "+-"}}
-  gain: {type: Gain, params: {k: 0.5}}
-  delay: {type: UnitDelay}
-  show: {type: Print}
-links:
-  - ref.y -> sum.u1
-  - sum.y -> gain.u, show.u
-  - gain.y -> delay.u
-  - delay.y -> sum.u2
-"""
-    graph = write(tmp_path, {"g.yaml": text})
-    assert main(["check", str(graph)]) == 0
-    capsys.readouterr()
-
-
-# -- workspace parameters --------------------------------------------------------------
-
-def test_unknown_workspace_name_suggests(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-parameters:
-  gain_k: 2.0
-blocks:
-  src: {type: Step}
-  gain: {type: Gain, params: {k: $gian_k}}
-  show: {type: Print}
-links:
-  - src.y -> gain.u
-  - gain.y -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 7) + "gain: ")
-    assert "'$gian_k' is not a workspace parameter" in err
-    assert "did you mean 'gain_k'" in err
-
-
-def test_unknown_workspace_name_in_arithmetic(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-parameters:
-  gain_k: 2.0
-blocks:
-  src: {type: Step}
-  gain:
-    type: Gain
-    params:
-      k: "$gain_k * $scael"
-  show: {type: Print}
-links:
-  - src.y -> gain.u
-  - gain.y -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 10) + "gain: ")
-    assert "'$scael' is not a workspace parameter" in err
-
-
-@pytest.mark.parametrize("expr, fragment", [
-    ("$k * __import__('os')", "uses something arithmetic does not allow"),
-    ("$k +", "is not an arithmetic expression"),
-    ("$k / 0", "division by zero"),
-    ("$k ** 1000", "too large"),
-    ("$k * 'a'", "does not allow"),
-])
-def test_bad_arithmetic(tmp_path, capsys, expr, fragment):
-    text = f"""\
-servolink: 1
-rate: 0.1
-parameters:
-  k: 2.0
-blocks:
-  src: {{type: Step}}
-  gain: {{type: Gain, params: {{k: "{expr}"}}}}
-  show: {{type: Print}}
-links:
-  - src.y -> gain.u
-  - gain.y -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 7) + "gain: ")
-    assert fragment in err
-
-
-def test_workspace_parameter_refers_to_itself(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-parameters:
-  a: "$b + 1"
-  b: "$a * 2"
-blocks:
-  src: {type: Step}
-  gain: {type: Gain, params: {k: $a}}
-  show: {type: Print}
-links:
-  - src.y -> gain.u
-  - gain.y -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert f"{tmp_path / 'g.yaml'}:" in err
-    assert "refers to itself" in err
-
-
-def test_workspace_value_of_wrong_type(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-parameters:
-  gain_k: many
-blocks:
-  src: {type: Step}
-  gain: {type: Gain, params: {k: $gain_k}}
-  show: {type: Print}
-links:
-  - src.y -> gain.u
-  - gain.y -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 7) + "gain: ")
-    assert "parameter 'k'" in err and "'many'" in err and "accepted" in err
-
-
-def test_bad_workspace_parameter_name(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-parameters:
-  ok: 1
-  not-ok: 2
-blocks:
-  src: {type: Step}
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 5))
-    assert "'not-ok'" in err
-
-
-# -- subsystems ------------------------------------------------------------------------
-
-SUB = """\
-servolink: 1
-name: scaler
-inputs: [u]
-outputs: [y]
-parameters:
-  gain: 2.0
-blocks:
-  g: {type: Gain, params: {k: $gain}}
-links:
-  - u -> g.u
-  - g.y -> y
-"""
-
-
-def test_subsystem_works(tmp_path, capsys):
-    top = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step}
-  scale: {subsystem: sub/scaler.yaml, params: {gain: 3}}
-  show: {type: Print}
-links:
-  - src.y -> scale.u
-  - scale.y -> show.u
-"""
-    graph = write(tmp_path, {"top.yaml": top, "sub/scaler.yaml": SUB})
-    assert main(["check", str(graph)]) == 0
-    capsys.readouterr()
-
-
-def test_missing_subsystem_file(tmp_path, capsys):
-    top = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step}
-  scale:
-    subsystem: sub/scalr.yaml
-  show: {type: Print}
-links:
-  - src.y -> scale.u
-  - scale.y -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"top.yaml": top, "sub/scaler.yaml": SUB})
-    assert err.startswith(at(tmp_path, "top.yaml", 6) + "scale: ")
-    assert "scalr.yaml' does not exist" in err
-    assert "did you mean 'scaler.yaml'" in err
-
-
-def test_subsystem_including_itself(tmp_path, capsys):
-    text = """\
-servolink: 1
-name: loop
-inputs: [u]
-outputs: [y]
-blocks:
-  inner: {subsystem: loop.yaml}
-links:
-  - u -> inner.u
-  - inner.y -> y
-"""
-    top = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step}
-  l: {subsystem: loop.yaml}
-  show: {type: Print}
-links:
-  - src.y -> l.u
-  - l.y -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"top.yaml": top, "loop.yaml": text})
-    assert err.startswith(at(tmp_path, "loop.yaml", 6) + "l/inner: ")
-    assert "subsystem includes itself" in err
-    assert "loop.yaml -> " in err
-
-
-def test_top_level_graph_including_itself(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step}
-  again: {subsystem: g.yaml}
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 5) + "again: ")
-    assert "subsystem includes itself" in err
-
-
-def test_subsystem_including_itself_through_another_file(tmp_path, capsys):
-    a = """\
-servolink: 1
-name: a
-inputs: [u]
-outputs: [y]
-blocks:
-  to_b: {subsystem: b.yaml}
-links:
-  - u -> to_b.u
-  - to_b.y -> y
-"""
-    b = """\
-servolink: 1
-name: b
-inputs: [u]
-outputs: [y]
-blocks:
-  gain: {type: Gain}
-  to_a:
-    subsystem: a.yaml
-links:
-  - u -> gain.u
-  - gain.y -> to_a.u
-  - to_a.y -> y
-"""
-    top = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step}
-  x: {subsystem: a.yaml}
-  show: {type: Print}
-links:
-  - src.y -> x.u
-  - x.y -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"top.yaml": top, "a.yaml": a, "b.yaml": b})
-    assert err.startswith(at(tmp_path, "b.yaml", 8) + "x/to_b/to_a: ")
-    assert "subsystem includes itself" in err
-    assert "a.yaml -> " in err and "b.yaml -> " in err
-
-
-def test_error_inside_subsystem_points_into_its_file(tmp_path, capsys):
-    sub = """\
-servolink: 1
-name: scaler
-inputs: [u]
-outputs: [y]
-blocks:
-  g: {type: Gian}
-links:
-  - u -> g.u
-  - g.y -> y
-"""
-    top = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step}
-  scale: {subsystem: scaler.yaml}
-  show: {type: Print}
-links:
-  - src.y -> scale.u
-  - scale.y -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"top.yaml": top, "scaler.yaml": sub})
-    assert err.startswith(at(tmp_path, "scaler.yaml", 6) + "scale/g: ")
-    assert "did you mean 'Gain'" in err
-
-
-def test_subsystem_unknown_port_suggests(tmp_path, capsys):
-    top = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step}
-  scale: {subsystem: scaler.yaml}
-  show: {type: Print}
-links:
-  - src.y -> scale.uu
-  - scale.y -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"top.yaml": top, "scaler.yaml": SUB})
-    assert err.startswith(at(tmp_path, "top.yaml", 8))
-    assert "subsystem 'scale' has no input 'uu'" in err
-    assert "did you mean 'u'" in err
-
-
-def test_subsystem_input_not_connected(tmp_path, capsys):
-    top = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step}
-  scale: {subsystem: scaler.yaml}
-  show: {type: Print}
-links:
-  - scale.y -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"top.yaml": top, "scaler.yaml": SUB})
-    assert err.startswith(at(tmp_path, "top.yaml", 5) + "scale: ")
-    assert "input 'u' of subsystem 'scaler' is not connected" in err
-    assert "scale.u" in err
-
-
-def test_subsystem_output_not_driven_inside(tmp_path, capsys):
-    sub = """\
-servolink: 1
-name: scaler
-inputs: [u]
-outputs: [y, z]
-blocks:
-  g: {type: Gain}
-links:
-  - u -> g.u
-  - g.y -> y
-"""
-    top = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step}
-  scale: {subsystem: scaler.yaml}
-  show: {type: Print}
-links:
-  - src.y -> scale.u
-  - scale.z -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"top.yaml": top, "scaler.yaml": sub})
-    assert f"{tmp_path / 'scaler.yaml'}:" in err and "scale: " in err
-    assert "output 'z' of subsystem 'scaler' is not driven inside it" in err
-
-
-def test_subsystem_bad_inner_port_name(tmp_path, capsys):
-    sub = """\
-servolink: 1
-name: scaler
-inputs: [u]
-outputs: [y]
-blocks:
-  g: {type: Gain}
-links:
-  - uu -> g.u
-  - g.y -> y
-"""
-    top = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step}
-  scale: {subsystem: scaler.yaml}
-  show: {type: Print}
-links:
-  - src.y -> scale.u
-  - scale.y -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"top.yaml": top, "scaler.yaml": sub})
-    assert err.startswith(at(tmp_path, "scaler.yaml", 8) + "scale: ")
-    assert "'uu' is not one of this graph's inputs" in err
-    assert "did you mean 'u'" in err
-
-
-def test_subsystem_port_list_duplicate(tmp_path, capsys):
-    sub = """\
-servolink: 1
-name: scaler
-inputs:
-  - u
-  - u
-outputs: [y]
-blocks:
-  g: {type: Gain}
-"""
-    top = """\
-servolink: 1
-rate: 0.1
-blocks:
-  scale: {subsystem: scaler.yaml}
-"""
-    err = check_fails(tmp_path, capsys, {"top.yaml": top, "scaler.yaml": sub})
-    assert err.startswith(at(tmp_path, "scaler.yaml", 5))
-    assert "port 'u' is listed twice" in err
-
-
-def test_subsystem_override_of_missing_workspace_parameter(tmp_path, capsys):
-    top = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step}
-  scale:
-    subsystem: scaler.yaml
-    params:
-      gian: 3
-  show: {type: Print}
-links:
-  - src.y -> scale.u
-  - scale.y -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"top.yaml": top, "scaler.yaml": SUB})
-    assert err.startswith(at(tmp_path, "top.yaml", 8) + "scale: ")
-    assert "subsystem 'scaler' has no parameter 'gian'" in err
-    assert "did you mean 'gain'" in err
-
-
-def test_subsystem_instance_with_a_rate(tmp_path, capsys):
-    top = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step}
-  scale:
-    subsystem: scaler.yaml
-    rate: 0.5
-  show: {type: Print}
-links:
-  - src.y -> scale.u
-  - scale.y -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"top.yaml": top, "scaler.yaml": SUB})
-    assert err.startswith(at(tmp_path, "top.yaml", 7) + "scale: ")
-    assert "no rate of its own" in err
-
-
-def test_subsystem_override_value_of_wrong_type(tmp_path, capsys):
-    top = """\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {type: Step}
-  scale:
-    subsystem: scaler.yaml
-    params: {gain: "lots"}
-  show: {type: Print}
-links:
-  - src.y -> scale.u
-  - scale.y -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"top.yaml": top, "scaler.yaml": SUB})
-    # the bad value is used inside the subsystem, on line 8 of scaler.yaml
-    assert err.startswith(at(tmp_path, "scaler.yaml", 8) + "scale/g: ")
-    assert "parameter 'k'" in err and "'lots'" in err
-
-
-# -- --set and other command-line values -----------------------------------------------
-
-def test_set_unknown_name_suggests(tmp_path, capsys):
-    err = check_fails(tmp_path, capsys, {"g.yaml": VALID}, "--set", "nosuch.k=1")
-    assert "--set nosuch.k: no such parameter" in err
-    # nothing is close to 'nosuch.k': the valid names are listed instead
-    assert "a block parameter 'block.param' or a workspace parameter: gain.k, show.format" in err
-
-
-def test_set_near_miss_suggests(tmp_path, capsys):
-    err = check_fails(tmp_path, capsys, {"g.yaml": VALID}, "--set", "gian.k=1")
-    assert "--set gian.k: no such parameter" in err
-    assert "did you mean 'gain.k'" in err
-
-
-def test_set_value_of_wrong_type(tmp_path, capsys):
-    err = check_fails(tmp_path, capsys, {"g.yaml": VALID}, "--set", "gain.k=abc")
-    assert err.startswith("error: --set gain.k: parameter 'k': ")
-    assert "parameter 'k'" in err and "'abc'" in err
-    assert "accepted: a number or a list of numbers" in err
-
-
-def test_set_without_equals(tmp_path, capsys):
-    err = check_fails(tmp_path, capsys, {"g.yaml": VALID}, "--set", "gain.k")
-    assert "--set 'gain.k' is not NAME=VALUE" in err
-    assert "--set pid.P=2.5" in err
-
-
-def test_set_empty_value(tmp_path, capsys):
-    err = check_fails(tmp_path, capsys, {"g.yaml": VALID}, "--set", "gain.k=")
-    assert "--set gain.k: the value is empty" in err
-
-
-def test_set_unreadable_value(tmp_path, capsys):
-    err = check_fails(tmp_path, capsys, {"g.yaml": VALID}, "--set", "gain.k=[1, 2")
-    assert "--set gain.k: cannot read the value '[1, 2'" in err
+def test_set_mistakes(value, fragments, capsys):
+    err = fails(capsys, ["check", str(VALID), "--set", value])
+    for fragment in fragments:
+        assert fragment in err, err
+    if value == "gain.k=abc":
+        assert err.startswith("error: --set gain.k: parameter 'k': ")
 
 
 def test_set_value_with_python_tag(tmp_path, capsys):
     marker = tmp_path / "pwned"
-    err = check_fails(tmp_path, capsys, {"g.yaml": VALID}, "--set",
-                      f"gain.k=!!python/object/apply:os.system ['touch {marker}']")
+    err = fails(capsys, ["check", str(VALID), "--set",
+                      f"gain.k=!!python/object/apply:os.system ['touch {marker}']"])
     assert "--set gain.k" in err
     assert not marker.exists()
 
 
-def test_set_out_of_range(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-blocks:
-  count: {type: Counter}
-  show: {type: Print}
-links:
-  - count.count -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text}, "--set", "count.bits=0")
+def test_set_out_of_range(capsys):
+    err = fails(capsys, ["check", str(CASES / "set/counter.yaml"), "--set", "count.bits=0"])
     assert "count.bits" in err and "out of range" in err and "[1, 32]" in err
 
 
-def test_set_workspace_name_of_wrong_type(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-parameters:
-  gain_k: 2.0
-blocks:
-  src: {type: Step}
-  gain: {type: Gain, params: {k: $gain_k}}
-  show: {type: Print}
-links:
-  - src.y -> gain.u
-  - gain.y -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text}, "--set", "gain_k=[a, b]")
-    # reported where the workspace value is used
-    assert err.startswith(at(tmp_path, "g.yaml", 7) + "gain: ")
-    assert "parameter 'k'" in err and "['a', 'b'] is not a regular list of numbers" in err
-    assert "accepted: a number or a list of numbers" in err
-
-
 def test_run_with_bad_log_extension(tmp_path, capsys):
-    graph = write(tmp_path, {"g.yaml": VALID})
+    graph = VALID
     err = fails(capsys, ["run", str(graph), "--steps", "2", "--log", str(tmp_path / "o.txt")])
     assert "--log" in err and "o.txt" in err and "unknown file kind" in err
     assert ".npz" in err and ".csv" in err
@@ -1287,13 +310,13 @@ def test_run_with_bad_log_extension(tmp_path, capsys):
 
 
 def test_run_with_negative_steps(tmp_path, capsys):
-    graph = write(tmp_path, {"g.yaml": VALID})
+    graph = VALID
     err = fails(capsys, ["run", str(graph), "--steps", "-3"])
     assert "--steps -3 is negative" in err
 
 
 def test_run_signals_without_log(tmp_path, capsys):
-    graph = write(tmp_path, {"g.yaml": VALID})
+    graph = VALID
     err = fails(capsys, ["run", str(graph), "--signals", "gain.y"])
     assert "--signals needs --log" in err
 
@@ -1305,7 +328,21 @@ def test_bad_command_line_exits_2(capsys):
     assert "Traceback" not in out.err
 
 
-# -- hostile files ---------------------------------------------------------------------
+# -- hostile files: generated or binary text ---------------------------------------------
+
+@pytest.fixture
+def composed(monkeypatch):
+    """How many YAML nodes PyYAML composes (read it with composed())."""
+    count = [0]
+    compose = yaml.composer.Composer.compose_node
+
+    def counting(self, parent, index):
+        count[0] += 1
+        return compose(self, parent, index)
+
+    monkeypatch.setattr(yaml.composer.Composer, "compose_node", counting)
+    return lambda: count[0]
+
 
 def test_python_tag_is_never_executed(tmp_path, capsys):
     marker = tmp_path / "pwned"
@@ -1327,83 +364,28 @@ description: !!python/object/apply:os.system ["touch {marker}"]
     assert not marker.exists()
 
 
-@pytest.mark.parametrize("tagged, tag", [
-    ("!!python/name:os.system", "python/name:os.system"),
-    ("!!python/object:collections.OrderedDict {}", "python/object:collections.OrderedDict"),
-    ("!!python/tuple [1, 2]", "python/tuple"),
-    ("!!binary aGVsbG8=", "binary"),
-    ("!!set {a, b}", "set"),
-    ("!!omap [a: 1]", "omap"),
-    ("!custom 3", "!custom"),
-])
-def test_other_tags_are_refused(tmp_path, capsys, tagged, tag):
-    text = f"""\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {{type: Step}}
-  gain:
-    type: Gain
-    params:
-      k: {tagged}
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 8))
-    assert "YAML tag '" in err and tag in err and "not allowed" in err
-
-
-@pytest.mark.parametrize("tagged", ["!!bool maybe", "!!int twelve", "!!float fast"])
-def test_standard_tag_with_unreadable_value(tmp_path, capsys, tagged):
-    text = f"""\
-servolink: 1
-rate: 0.1
-blocks:
-  src: {{type: Step}}
-  gain:
-    type: Gain
-    params:
-      k: {tagged}
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 8))
-    assert f"cannot read the value {tagged.split()[1]!r}" in err
-
-
-def test_billion_laughs_fails_fast(tmp_path, capsys):
+def test_billion_laughs_is_refused_before_it_expands(tmp_path, capsys, composed):
+    # 12 lines whose last alias expands to 5 * 10**9 values: composing reads each line's
+    # few nodes once (aliases are references), and building stops at the value limit
     lines = ["servolink: 1", "rate: 0.1", 'a0: &a0 ["lol", "lol", "lol", "lol", "lol"]']
     for i in range(1, 10):
         prev = f"*a{i - 1}"
         lines.append(f"a{i}: &a{i} [{', '.join([prev] * 10)}]")
     lines.append("blocks:")
     lines.append("  src: {type: Step, params: {final: *a9}}")
-    start = time.perf_counter()
     err = check_fails(tmp_path, capsys, {"g.yaml": "\n".join(lines) + "\n"})
-    assert time.perf_counter() - start < 2.0
     assert f"{tmp_path / 'g.yaml'}:" in err
-    assert "alias bomb" in err
+    assert "expands to more than 50000 values" in err and "alias bomb" in err
+    assert 0 < composed() < 200
 
 
-def test_merge_key_is_refused(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.1
-base: &base {type: Gain}
-blocks:
-  gain:
-    <<: *base
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert err.startswith(at(tmp_path, "g.yaml", 6))
-    assert "merge keys" in err
-
-
-def test_deep_nesting_flow(tmp_path, capsys):
+def test_deep_nesting_flow(tmp_path, capsys, composed):
+    # 10 000 nested lists: refused at depth 65, having composed a few dozen nodes
     text = "servolink: 1\nrate: 0.1\nblocks: " + "[" * 10_000 + "]" * 10_000 + "\n"
-    start = time.perf_counter()
     err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert time.perf_counter() - start < 2.0
     assert err.startswith(at(tmp_path, "g.yaml", 3))
     assert "nested more than 64 levels deep" in err
+    assert 0 < composed() <= 100
 
 
 def test_deep_nesting_under_the_recursion_limit(tmp_path, capsys):
@@ -1443,37 +425,30 @@ def test_control_characters(tmp_path, capsys):
     assert "U+0007 is not allowed" in err and "control characters" in err
 
 
-def test_control_character_in_set_value(tmp_path, capsys):
-    err = check_fails(tmp_path, capsys, {"g.yaml": VALID}, "--set", "gain.k=\x1b[2J")
-    assert "--set gain.k: cannot read the value" in err
-
-
-def test_huge_file(tmp_path, capsys):
+def test_huge_file(tmp_path, capsys, composed):
     path = tmp_path / "g.yaml"
     with open(path, "w") as handle:
         handle.write("servolink: 1\nrate: 0.1\nblocks:\n  src: {type: Step}\n")
         line = "# " + "x" * 1022 + "\n"
         for _ in range(5 * 1024):
             handle.write(line)
-    start = time.perf_counter()
     err = fails(capsys, ["check", str(path)])
-    assert time.perf_counter() - start < 2.0
     assert f"{path}: the file is" in err and "bytes" in err
     assert "at most" in err
+    assert composed() == 0  # refused on its size, before YAML reads any of it
 
 
-def test_many_values_without_aliases(tmp_path, capsys):
+def test_many_values_without_aliases(tmp_path, capsys, composed):
     # just under the byte limit, but ten times more values than the value limit: PyYAML
     # must not be left to compose all of them (that took a minute and over a gigabyte)
     values = ",".join(["0"] * 520_000)
     text = ("servolink: 1\nrate: 0.1\nblocks:\n"
             f"  src: {{type: Step, params: {{final: [{values}]}}}}\n")
     assert len(text) < 1024 * 1024
-    start = time.perf_counter()
     err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert time.perf_counter() - start < 20.0
     assert err.startswith(at(tmp_path, "g.yaml", 4))
     assert "more than 50000 values" in err
+    assert 0 < composed() <= 50_000  # of the 520 000 values, and the mappings around them
 
 
 def test_long_arithmetic_expression(tmp_path, capsys):
@@ -1490,27 +465,3 @@ blocks:
     err = check_fails(tmp_path, capsys, {"g.yaml": text})
     assert err.startswith(at(tmp_path, "g.yaml", 7) + "gain: ")
     assert "longer than 200 characters" in err
-
-
-def test_valid_graph_passes(tmp_path, capsys):
-    graph = write(tmp_path, {"g.yaml": VALID})
-    assert main(["check", str(graph)]) == 0
-    assert main(["check", str(graph), "--set", "gain.k=3"]) == 0
-    capsys.readouterr()
-
-
-def test_period_of_too_many_base_ticks(tmp_path, capsys):
-    text = """\
-servolink: 1
-rate: 0.5
-blocks:
-  src: {type: Step}
-  slow: {type: RateTransition, rate: 2147483648}
-  show: {type: Print}
-links:
-  - src.y -> slow.in
-  - slow.out -> show.u
-"""
-    err = check_fails(tmp_path, capsys, {"g.yaml": text})
-    assert "4294967296 base ticks" in err
-    assert err.startswith(at(tmp_path, "g.yaml", 5) + "slow: ")

@@ -1,0 +1,9 @@
+servolink: 1
+rate: 0.1
+blocks:
+  src: {type: Step}
+  limit: {type: Saturation, params: {lower: 2, upper: 1}}
+  show: {type: Print}
+links:
+  - src.y -> limit.u
+  - limit.y -> show.u

@@ -1,0 +1,6 @@
+servolink: 1
+rate: 0.1
+blocks:
+  src: {type: Step}
+  gain:
+    type: [Gain]

@@ -1,0 +1,7 @@
+servolink: 1
+rate: 0.1
+blocks:
+  src: {type: Step}
+  show: {type: Print}
+links:
+  - [src.y, show.u]

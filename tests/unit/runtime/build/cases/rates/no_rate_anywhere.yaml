@@ -1,0 +1,6 @@
+servolink: 1
+blocks:
+  src: {type: Step}
+  show: {type: Print}
+links:
+  - src.y -> show.u

@@ -1,0 +1,11 @@
+servolink: 1
+rate: 0.1
+blocks:
+  src: {type: Step}
+  gain:
+    type: Gain
+    rate: fast
+  show: {type: Print}
+links:
+  - src.y -> gain.u
+  - gain.y -> show.u

@@ -1,0 +1,8 @@
+servolink: 1
+name: scaler
+inputs:
+  - u
+  - u
+outputs: [y]
+blocks:
+  g: {type: Gain}

@@ -1,0 +1,14 @@
+servolink: 1
+rate: 0.1
+parameters:
+  gain_k: 2.0
+blocks:
+  src: {type: Step}
+  gain:
+    type: Gain
+    params:
+      k: "$gain_k * $scael"
+  show: {type: Print}
+links:
+  - src.y -> gain.u
+  - gain.y -> show.u

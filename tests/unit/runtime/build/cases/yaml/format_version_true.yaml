@@ -1,0 +1,3 @@
+servolink: true
+blocks:
+  src: {type: Step}

@@ -1,0 +1,3 @@
+servolink: 1
+rate: 0.1
+links: []

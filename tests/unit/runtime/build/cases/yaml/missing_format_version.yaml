@@ -1,0 +1,3 @@
+rate: 0.1
+blocks:
+  src: {type: Step}

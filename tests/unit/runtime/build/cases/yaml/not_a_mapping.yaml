@@ -1,0 +1,2 @@
+- servolink: 1
+- blocks

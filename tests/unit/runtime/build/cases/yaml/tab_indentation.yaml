@@ -1,0 +1,3 @@
+servolink: 1
+blocks:
+	src: {type: Step}
