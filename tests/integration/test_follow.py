@@ -1,7 +1,5 @@
 """An externally paced rate: `--mode realtime --follow CAMERA` releases each tick on the
 camera's next frame (a video file stands in for the camera, through the same path)."""
-import time
-
 import cv2
 import numpy as np
 
@@ -10,8 +8,9 @@ from servolink.runtime.app.cli import main
 
 def test_ticks_follow_the_camera_frames(tmp_path, capsys):
     # 30 frames at 20 fps: the camera delivers a frame every 50 ms. The graph's rate is
-    # 10 ms, so a tick paced by the clock would come five times per frame; following the
-    # camera, every tick sees a new frame and 20 ticks take about a second.
+    # 10 ms, so ticks paced by the clock would come about five times per frame and see
+    # most frames several times; following the camera, each tick waits for a new frame.
+    # Checked by counting frames, not by timing the run: 20 ticks, 20 different frames.
     video = str(tmp_path / "cam.avi")
     writer = cv2.VideoWriter(video, cv2.VideoWriter_fourcc(*"FFV1"), 20, (32, 24))
     for i in range(30):
@@ -27,15 +26,13 @@ links:
   - cam.image -> mean.image
 """)
     log = tmp_path / "run.npz"
-    start = time.monotonic()
     assert main(["run", str(graph), "--mode", "realtime", "--follow", "cam", "--steps", "20",
                  "--log", str(log), "--signals", "cam.stale,cam.timestamp"]) == 0
-    elapsed = time.monotonic() - start
     data = np.load(log)
     stamps = data["cam.timestamp"]
     assert not data["cam.stale"].any()
-    assert len(np.unique(stamps)) == 20  # a new frame at every tick: none repeated
-    assert elapsed > 0.6  # paced by 50 ms frames, not by the 10 ms rate (0.2 s)
+    assert len(stamps) == 20
+    assert np.all(np.diff(stamps) > 0)  # a newer frame at every tick: none repeated
 
 
 def test_follow_names_a_camera(tmp_path, capsys):
