@@ -370,28 +370,44 @@ def test_preview_jpeg_and_mjpeg_stream(thesis):
     image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
     assert image.shape == (240, 320, 3)
 
+    # Three frames of a stream asked for at 2 fps. The server sends a frame at most every
+    # half interval (it schedules the next one 0.75 interval after a send and sends up to
+    # 0.25 interval early), so three frames take at least one interval, 0.5 s, from the
+    # request, however slow the machine is; the 10 Hz model alone would give a new frame
+    # every 0.1 s. The 10 s timeout of each read only guards against a hang.
+    def frames(buffer):
+        """The whole frames in buffer: (X-Tick, JPEG bytes)."""
+        whole = []
+        for part in buffer.split(b"--frame\r\n")[1:]:
+            head, _, body = part.partition(b"\r\n\r\n")
+            if b"Content-Length: " not in head:
+                break
+            length = int(head.split(b"Content-Length: ")[1].split(b"\r\n")[0])
+            if len(body) < length:
+                break
+            whole.append((int(head.split(b"X-Tick: ")[1].split(b"\r\n")[0]), body[:length]))
+        return whole
+
     async def run():
         async with aiohttp.ClientSession() as session:
-            async with session.get(live.base + f"/api/preview?fps=5&token={live.server.token}"
+            start = time.monotonic()
+            async with session.get(live.base + f"/api/preview?fps=2&token={live.server.token}"
                                    ) as reply:
                 assert reply.status == 200
                 assert reply.headers["Content-Type"].startswith("multipart/x-mixed-replace")
                 buffer = b""
-                start = time.monotonic()
-                while time.monotonic() - start < 1.2:
-                    try:
-                        buffer += await asyncio.wait_for(reply.content.read(65536), 1.0)
-                    except asyncio.TimeoutError:
-                        break
-                return buffer
+                while len(frames(buffer)) < 3:
+                    chunk = await asyncio.wait_for(reply.content.read(65536), 10.0)
+                    assert chunk, "the stream ended"
+                    buffer += chunk
+                return frames(buffer)[:3], time.monotonic() - start
 
-    stream = asyncio.run(run())
-    parts = [p for p in stream.split(b"--frame\r\n") if p]
-    assert 2 <= len(parts) <= 9  # at most 5 a second
-    for part in parts[:-1]:
-        head, _, body = part.partition(b"\r\n\r\n")
-        length = int(head.split(b"Content-Length: ")[1].split(b"\r\n")[0])
-        assert body[:2] == b"\xff\xd8" and body[length - 2:length] == b"\xff\xd9"
+    received, elapsed = asyncio.run(run())
+    assert elapsed >= 0.5  # never more than 2 frames a second: 2 half-intervals at least
+    for _, jpeg in received:
+        assert jpeg[:2] == b"\xff\xd8" and jpeg[-2:] == b"\xff\xd9"
+    ticks = [tick for tick, _ in received]
+    assert ticks == sorted(set(ticks))  # a newer frame each time, never one twice
 
 
 def test_stats_fields(thesis):
@@ -400,7 +416,7 @@ def test_stats_fields(thesis):
     assert status == 200
     assert stats["state"] == "running" and stats["tick"] >= 3
     assert stats["time"] == pytest.approx(stats["tick"] * 0.1)
-    assert 5 < stats["fps"] < 15  # paced at 10 Hz
+    assert isinstance(stats["fps"], float) and stats["fps"] >= 0  # its value: test_pacing
     assert [r["period"] for r in stats["rates"]] == [pytest.approx(0.1), pytest.approx(1.0)]
     fast = stats["rates"][0]
     assert 0 < fast["median_ms"] <= fast["p99_ms"] and fast["overruns"] >= 0
@@ -474,11 +490,14 @@ def test_pacer_releases_ticks_on_the_base_period(write_graph):
     stats = TickStats(sim)
     sim.monitor = stats.record
     runner = Runner(sim, stats, steps=41)
-    start = time.monotonic()
+    start = time.monotonic()  # the pacer's first release is later than this
     assert runner.run() == 41
     elapsed = time.monotonic() - start
-    assert 0.19 <= elapsed < 0.6  # 40 periods of 5 ms after the first tick
+    # tick 40 is released 40 periods of 5 ms after the first, or later after skipped
+    # releases on a busy machine, never earlier (the exact schedule: test_pacing.py)
+    assert elapsed >= 40 * 0.005
     assert runner.state == STOPPED and sim.stopped and stats.ticks == 41
+    assert len(stats.lateness) == 41 and min(np.array(stats.lateness)) >= 0
 
 
 def test_pacer_counts_overruns_and_skips_late_releases(write_graph):

@@ -225,6 +225,22 @@ def test_one_long_tick_skips_the_releases_it_missed(write_graph, monkeypatch):
     assert stats.overruns == [1] and stats.skipped == 3
 
 
+def test_fps_is_the_tick_rate_over_the_last_50_ticks(write_graph, monkeypatch):
+    # record() stamps each tick on the pacer's clock: 10 ticks 1 s apart, then 50 ticks
+    # 0.1 s apart: the last 50 stamps span 4.9 s for 49 intervals, 10 ticks a second;
+    # 2 s after the last tick the rate is 0 (nothing is running).
+    clock = VirtualTime()
+    monkeypatch.setattr(pacing, "time", clock)
+    stats = TickStats(_sim(write_graph, 0.1, block="VirtualWork"))
+    for k in range(60):
+        stats.record(k, 0.001)
+        clock.advance(1.0 if k < 10 else 0.1)
+    assert stats.ticks == 60
+    assert stats.fps() == pytest.approx(10.0, rel=1e-12)
+    clock.advance(1.95)  # 2.05 s after the last tick
+    assert stats.fps() == 0.0
+
+
 def test_on_the_real_clock_ticks_are_never_released_early(write_graph):
     # Tick k is released at k * 20 ms after the first, or later after skipped releases
     # (a busy machine); never earlier. Only lower bounds hold whatever the load.
