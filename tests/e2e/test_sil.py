@@ -24,27 +24,10 @@ SCENARIOS = {
 }
 
 
-def _export_unavailable() -> str | None:
-    try:
-        from servolink.runtime.app import cli
-        parser = getattr(cli, "build_parser", None)
-        text = open(cli.__file__).read()
-    except Exception as exc:  # noqa: BLE001
-        return f"servolink CLI not importable: {exc}"
-    del parser
-    if "export-fmu" not in text:
-        return "the export-fmu command is not there yet (codegen/fmi, runtime/cli.py)"
-    if shutil.which(os.environ.get("CC", "cc")) is None and shutil.which("gcc") is None:
-        return "no C compiler"
-    from servolink.codegen.emitters import EMITTERS
-    if "Quantizer" not in EMITTERS:
-        return "Quantizer has no C emitter yet (codegen/emitters), so the controller " \
-               "cannot be exported"
-    return None
-
-
-pytestmark = pytest.mark.skipif(_export_unavailable() is not None,
-                                reason=str(_export_unavailable()))
+HAVE_CC = any(shutil.which(c) for c in (os.environ.get("CC") or "cc", "cc", "gcc"))
+# Only a missing compiler skips: a missing export-fmu command or C emitter fails the
+# fixture below (it runs `servolink export-fmu` and checks the FMU was written).
+pytestmark = pytest.mark.skipif(not HAVE_CC, reason="no C compiler")
 
 
 @pytest.fixture(scope="module", params=[2, 3], ids=["fmi2", "fmi3"])
@@ -56,7 +39,7 @@ def sil_graph(request, tmp_path_factory):
     fmu = str(folder / "pan_controller.fmu")
     rc = main(["export-fmu", LOOP, "--subsystem", "controller", "-o", fmu,
                "--fmi", str(request.param)])
-    assert rc in (0, None) and os.path.isfile(fmu)
+    assert rc == 0 and os.path.isfile(fmu)
     doc = yaml.safe_load(open(LOOP))
     assert "subsystem" in doc["blocks"]["controller"]
     doc["blocks"]["controller"] = {"type": "FMU", "params": {"file": fmu}}
