@@ -242,9 +242,19 @@ def cmd_install_service(args: argparse.Namespace) -> int:
 
     from .service import install_service
 
+    try:
+        run_args = shlex.split(args.run_args)
+    except ValueError as exc:  # an unclosed quote
+        raise GraphError(f"--run-args {args.run_args!r}: {exc}",
+                         hint="one string of `servolink run` options, quoted as in a "
+                              "shell") from None
     path, commands = install_service(args.graph, output=args.output, name=args.name,
-                                     run_args=shlex.split(args.run_args), system=args.system)
+                                     run_args=run_args, system=args.system,
+                                     output_dir=args.output_dir, run_parser=args.run_parser)
     print(f"wrote {path}", file=sys.stderr)
+    workdir = os.path.abspath(os.path.expanduser(args.output_dir or os.getcwd()))
+    print(f"the service runs in {workdir}: the graph's relative output files (out/...) "
+          "land there", file=sys.stderr)
     print("\n".join(commands))
     return 0
 
@@ -391,8 +401,13 @@ def build_parser() -> argparse.ArgumentParser:
                               "of a user unit")
     service.add_argument("--run-args", default="", metavar="'OPTIONS'",
                          help="options for `servolink run`, one string, for example "
-                              "--run-args='--mode realtime --duration 3600'")
-    service.set_defaults(func=cmd_install_service)
+                              "--run-args='--mode realtime --duration 3600' (checked "
+                              "like run's own)")
+    service.add_argument("--output-dir", metavar="DIR",
+                         help="the unit's working folder, where the graph's relative "
+                              "output files (out/...) and relative --log/--record paths "
+                              "land (default: the current folder; created if missing)")
+    service.set_defaults(func=cmd_install_service, run_parser=run)
     check = with_target(graph_command("check", "compile a graph; print rates, order, "
                                                "transitions and tunable parameters"))
     check.set_defaults(func=cmd_check)

@@ -1,12 +1,18 @@
 """`servolink install-service GRAPH`: a systemd unit that runs a graph at boot.
 
 The unit runs the servolink of the current interpreter (so the venv it was installed in),
-in the graph's folder, restarting on failure. A user unit (the default) goes to
-~/.config/systemd/user/; `--system` writes a system unit with User= for
-/etc/systemd/system (written where -o says: installing it there needs root).
+restarting on failure, in its output folder (`--output-dir`, default the folder
+install-service was typed in, as for an interactive `servolink run` there): the graph's
+relative output files (out/...) and relative --log/--record paths land there. A user unit
+(the default) goes to ~/.config/systemd/user/; `--system` writes a system unit with User=
+for /etc/systemd/system (written where -o says: installing it there needs root). The unit
+is named after its file; the options for `servolink run` are checked with run's own
+parser before they go into ExecStart.
 """
 from __future__ import annotations
 
+import argparse
+import copy
 import getpass
 import os
 import re
@@ -24,7 +30,19 @@ def servolink_executable() -> str:
     return f"{sys.executable} -m servolink.runtime.app.cli"
 
 
-def unit_name(graph: str, name: str | None) -> str:
+def unit_name(graph: str, name: str | None, output: str | None = None) -> str:
+    """--name, else -o's file name (systemd names a unit after its file), else
+    servolink-GRAPH."""
+    if output is not None:
+        base = os.path.basename(output)
+        if not base.endswith(".service"):
+            raise GraphError(f"-o {output}: a unit file's name ends in .service",
+                             hint="systemd names a unit after its file, for example "
+                                  "-o servolink-robot.service")
+        if name is not None and name.removesuffix(".service") != base[:-len(".service")]:
+            raise GraphError(f"--name {name} and -o {output} name two different units",
+                             hint="systemd names a unit after its file: give one of them")
+        name = base[:-len(".service")]
     if name is None:
         stem = os.path.splitext(os.path.basename(graph))[0]
         name = "servolink-" + re.sub(r"[^A-Za-z0-9_.-]", "-", stem)
@@ -35,31 +53,63 @@ def unit_name(graph: str, name: str | None) -> str:
     return name
 
 
-# `servolink run` options that name a file or folder: made absolute, because the unit runs
-# in the graph's folder, not where install-service was typed
-PATH_OPTIONS = ("--target", "--params", "--log", "--record", "--replay")
+# `servolink run` options that name a file or folder, made absolute in ExecStart: the
+# inputs from the folder install-service was typed in, the outputs from the unit's output
+# folder (its WorkingDirectory)
+INPUT_OPTIONS = ("--target", "--params", "--replay")
+OUTPUT_OPTIONS = ("--log", "--record")
+PATH_OPTIONS = INPUT_OPTIONS + OUTPUT_OPTIONS
 
 
-def absolute_paths(run_args: list[str]) -> list[str]:
-    """`run_args` with the values of PATH_OPTIONS absolute (from the current folder)."""
-    out, take = [], False
+def absolute_paths(run_args: list[str], output_dir: str | None = None) -> list[str]:
+    """`run_args` with the values of PATH_OPTIONS absolute: INPUT_OPTIONS from the current
+    folder, OUTPUT_OPTIONS from output_dir (default the current folder)."""
+    def absolute(option: str, value: str) -> str:
+        base = output_dir if option in OUTPUT_OPTIONS and output_dir else os.getcwd()
+        full = os.path.abspath(os.path.join(base, os.path.expanduser(value)))
+        if option in INPUT_OPTIONS and not os.path.exists(full):
+            raise GraphError(f"--run-args: {option} {value}: no such file or folder ({full})",
+                             hint="relative paths are from the folder install-service runs "
+                                  "in")
+        return full
+
+    out, take = [], None
     for arg in run_args:
         if take:
-            out.append(os.path.abspath(os.path.expanduser(arg)))
-            take = False
+            out.append(absolute(take, arg))
+            take = None
             continue
         option, eq, value = arg.partition("=")
         if option in PATH_OPTIONS and eq:
-            out.append(f"{option}={os.path.abspath(os.path.expanduser(value))}")
+            out.append(f"{option}={absolute(option, value)}")
         else:
             out.append(arg)
-            take = arg in PATH_OPTIONS
+            take = arg if arg in PATH_OPTIONS else None
     return out
 
 
+def check_run_args(run_parser: argparse.ArgumentParser, graph: str,
+                   run_args: list[str]) -> None:
+    """Parse `servolink run GRAPH RUN_ARGS` with run's own parser; a GraphError naming the
+    bad argument (argparse's own words) instead of a unit that fails at every start."""
+    hint = ("options of `servolink run` (servolink run --help), for example "
+            "--run-args='--mode realtime --duration 3600'")
+
+    def refuse(message: str) -> None:
+        raise GraphError(f"--run-args: {message}", hint=hint)
+
+    for arg in run_args:
+        if arg in ("-h", "--help"):
+            refuse(f"{arg} asks for help; it is not an option for a run")
+    probe = copy.copy(run_parser)  # the same options; its errors raised, not printed
+    probe.error = refuse  # type: ignore[method-assign]
+    probe.parse_args([graph, *run_args])
+
+
 def unit_text(graph: str, run_args: list[str], system: bool = False,
-              description: str | None = None) -> str:
+              description: str | None = None, output_dir: str | None = None) -> str:
     graph = os.path.abspath(graph)
+    output_dir = os.path.abspath(output_dir or os.getcwd())
     exec_start = " ".join([servolink_executable(), "run", shlex.quote(graph)]
                           + [shlex.quote(a) for a in run_args])
     lines = ["[Unit]",
@@ -68,7 +118,7 @@ def unit_text(graph: str, run_args: list[str], system: bool = False,
              "[Service]", "Type=simple"]
     if system:
         lines += [f"User={getpass.getuser()}", "SupplementaryGroups=video dialout"]
-    lines += [f"WorkingDirectory={os.path.dirname(graph)}",
+    lines += [f"WorkingDirectory={output_dir}",  # where out/ and relative outputs go
               f"ExecStart={exec_start}",
               "Restart=on-failure", "RestartSec=2",
               "KillSignal=SIGINT",  # the run stops cleanly: sinks flushed, devices closed
@@ -80,20 +130,34 @@ def unit_text(graph: str, run_args: list[str], system: bool = False,
 
 
 def install_service(graph: str, output: str | None = None, name: str | None = None,
-                    run_args: list[str] | None = None,
-                    system: bool = False) -> tuple[str, list[str]]:
-    """Write the unit; return its path and the systemctl commands that enable it."""
+                    run_args: list[str] | None = None, system: bool = False,
+                    output_dir: str | None = None,
+                    run_parser: argparse.ArgumentParser | None = None
+                    ) -> tuple[str, list[str]]:
+    """Write the unit; return its path and the commands that install and enable it.
+
+    `output_dir` (default: the current folder) is the unit's WorkingDirectory, created if
+    missing; `run_parser`, when given, checks `run_args` first (check_run_args)."""
     if not os.path.isfile(graph):
         raise GraphError(f"graph file '{graph}' does not exist")
     run_args = list(run_args or [])
     if run_args and run_args[0] == "--":
         run_args = run_args[1:]
-    unit = unit_name(graph, name)
+    if run_parser is not None:
+        check_run_args(run_parser, graph, run_args)
+    unit = unit_name(graph, name, output)
+    folder = "/etc/systemd/system" if system else \
+        os.path.join(os.path.expanduser("~"), ".config", "systemd", "user")
     if output is None:
-        folder = "/etc/systemd/system" if system else \
-            os.path.join(os.path.expanduser("~"), ".config", "systemd", "user")
         output = os.path.join(folder, unit + ".service")
-    text = unit_text(graph, absolute_paths(run_args), system=system)
+    output_dir = os.path.abspath(os.path.expanduser(output_dir or os.getcwd()))
+    text = unit_text(graph, absolute_paths(run_args, output_dir), system=system,
+                     output_dir=output_dir)
+    try:
+        os.makedirs(output_dir, exist_ok=True)
+    except OSError as exc:
+        raise GraphError(f"cannot make the output folder {output_dir}: {exc.strerror}",
+                         hint="give a writable folder with --output-dir") from None
     try:
         os.makedirs(os.path.dirname(os.path.abspath(output)), exist_ok=True)
         with open(output, "w") as handle:
@@ -103,9 +167,15 @@ def install_service(graph: str, output: str | None = None, name: str | None = No
                          hint="give a writable file with -o (a system unit needs root: "
                               "write it elsewhere and sudo cp it)") from None
     ctl = "sudo systemctl" if system else "systemctl --user"
-    commands = [f"{ctl} daemon-reload", f"{ctl} enable --now {unit}.service",
-                f"{'sudo ' if system else ''}journalctl {'' if system else '--user '}"
-                f"-u {unit}.service -f"]
+    commands = []
+    if os.path.dirname(os.path.abspath(output)) != folder:  # -o elsewhere: copy it there
+        target = shlex.quote(os.path.join(folder, unit + ".service"))
+        commands.append(f"sudo cp {shlex.quote(os.path.abspath(output))} {target}" if system
+                        else f"mkdir -p {shlex.quote(folder)} && cp "
+                             f"{shlex.quote(os.path.abspath(output))} {target}")
+    commands += [f"{ctl} daemon-reload", f"{ctl} enable --now {unit}.service",
+                 f"{'sudo ' if system else ''}journalctl {'' if system else '--user '}"
+                 f"-u {unit}.service -f"]
     if not system:
         commands.append(f"sudo loginctl enable-linger {getpass.getuser()}  "
                         "# start at boot without a login")

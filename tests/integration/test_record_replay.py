@@ -109,17 +109,19 @@ def test_install_service_writes_a_user_unit(tmp_path, capsys):
     runner = script if os.path.isfile(script) else sys.executable
     assert exec_start.startswith(f"ExecStart={runner}")
     assert exec_start.endswith(f"run {THESIS} --mode realtime")
-    assert f"WorkingDirectory={os.path.dirname(THESIS)}" in lines
+    assert f"WorkingDirectory={os.getcwd()}" in lines  # outputs where it was typed
     assert "Restart=on-failure" in lines and "WantedBy=default.target" in lines
     assert lines[0] == "[Unit]" and "[Service]" in lines and "[Install]" in lines
     out = capsys.readouterr().out
     assert "systemctl --user daemon-reload" in out
-    assert "systemctl --user enable --now servolink-red_object_localization.service" in out
+    assert "systemctl --user enable --now thesis.service" in out  # named after -o
 
 
 def test_install_service_makes_the_run_options_paths_absolute(tmp_path, monkeypatch):
-    """The unit runs in the graph's folder: a relative --target would name another file."""
+    """The unit runs in its output folder: a relative --target would name another file."""
     monkeypatch.chdir(tmp_path)
+    (tmp_path / "targets").mkdir()
+    (tmp_path / "targets" / "pi.yaml").write_text("servolink_target: 1\n")
     unit = tmp_path / "pi.service"
     assert main(["install-service", THESIS, "-o", str(unit), "--run-args",
                  "--target targets/pi.yaml --mode realtime --log=out/run.npz "
@@ -132,7 +134,7 @@ def test_install_service_makes_the_run_options_paths_absolute(tmp_path, monkeypa
 
 
 def test_install_service_system_unit_and_bad_name(tmp_path, capsys):
-    unit = tmp_path / "sys.service"
+    unit = tmp_path / "rig.service"
     assert main(["install-service", THESIS, "-o", str(unit), "--system", "--name", "rig"]) == 0
     text = unit.read_text()
     assert "User=" in text and "WantedBy=multi-user.target" in text
