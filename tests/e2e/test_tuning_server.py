@@ -355,7 +355,9 @@ def test_watch_streams_decimated_values(thesis):
     messages = asyncio.run(run())
     ticks = [m["tick"] for m in messages]
     assert all(k % 2 == 0 for k in ticks)  # 5 Hz of a 10 Hz model: every second tick
-    assert [b - a for a, b in zip(ticks, ticks[1:])] == [2, 2]
+    # two ticks apart, or a multiple: the 5 Hz cap is also in wall-clock time (0.75 of
+    # 0.2 s), so an even tick that comes early after a late one is left out
+    assert all(b - a >= 2 and (b - a) % 2 == 0 for a, b in zip(ticks, ticks[1:]))
     for m in messages:
         assert m["t"] == pytest.approx(m["tick"] * 0.1)
         assert m["values"]["localize.count"] == 5
