@@ -1,4 +1,5 @@
-"""The servolink block library, one package per family (sources, discrete, control, sinks).
+"""The servolink block library, one package per family (sources, discrete, control, ...).
 
-Each family's __init__ lists its block classes in BLOCKS; the registry reads those lists.
+The registry (runtime/api/registry.py) discovers every block class in these packages: a
+new block is a new module in its family's folder, and a new family a new folder.
 """

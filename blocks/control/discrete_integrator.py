@@ -52,7 +52,6 @@ class DiscreteIntegrator(Block):
         integ: {type: DiscreteIntegrator, params: {K: 1.0, method: backward_euler}}
     """
 
-    family = "control"
     inputs = (
         In("u", doc="signal to integrate"),
         In("reset", kind="scalar", optional=True, default=0.0,

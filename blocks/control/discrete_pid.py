@@ -106,7 +106,6 @@ class DiscretePID(Block):
         pid: {type: DiscretePID, params: {P: 2, I: 1, D: 0.5, N: 5, upper_limit: 10}}
     """
 
-    family = "control"
     inputs = (
         In("e", kind="scalar", doc="error signal"),
         In("reset", kind="scalar", optional=True, default=0.0,

@@ -30,7 +30,6 @@ class DiscreteStateSpace(Block):
         plant: {type: DiscreteStateSpace, params: {A: [[0.5]], B: [[1]], C: [[0.5]]}}
     """
 
-    family = "control"
     inputs = (In("u", doc="input, a number or a vector of m numbers"),)
     outputs = (Out("y", doc="output, p numbers (a float when p = 1)"),)
     states = ("x",)

@@ -33,7 +33,6 @@ class DiscreteTransferFunction(Block):
         filter: {type: DiscreteTransferFunction, params: {num: [0.5], den: [1, -0.5]}}
     """
 
-    family = "control"
     inputs = (In("u", kind="scalar", doc="input signal"),)
     outputs = (Out("y", kind="scalar", doc="filtered signal"),)
     states = ("z",)

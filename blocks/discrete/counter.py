@@ -58,7 +58,6 @@ class Counter(Block):
         counter: {type: Counter, rate: 1.0, params: {limit: 3, variant: clamped}}
     """
 
-    family = "discrete"
     inputs = (In("limit", "scalar", feedthrough=False, optional=True, doc="dynamic limit"),
               In("reset", "scalar", feedthrough=False, optional=True, doc="reset to initial"),
               In("event", "scalar", feedthrough=False, optional=True, doc="count events"))

@@ -14,7 +14,6 @@ class Demux(Block):
         split: {type: Demux, params: {count: 3}}
     """
 
-    family = "discrete"
     inputs = (In("u", doc="vector of count elements"),)
     count = Param("int", 2, min=1, doc="number of elements and outputs")
 

@@ -11,7 +11,6 @@ class Gain(Block):
         gain: {type: Gain, params: {k: 2.5}}
     """
 
-    family = "discrete"
     inputs = (In("u", doc="signal"),)
     outputs = (Out("y", doc="k * u"),)
     k = Param("numeric", 1.0, tunable=True, doc="gain (a number, or an array used elementwise)")

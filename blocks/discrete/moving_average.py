@@ -16,7 +16,6 @@ class MovingAverage(Block):
         smooth: {type: MovingAverage, params: {window: 5}}
     """
 
-    family = "discrete"
     inputs = (In("u", doc="signal"),)
     outputs = (Out("y", doc="mean of the last window inputs"),)
     states = ("buf", "head", "filled", "total")

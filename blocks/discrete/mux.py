@@ -15,7 +15,6 @@ class Mux(Block):
         pose: {type: Mux, params: {count: 3}}
     """
 
-    family = "discrete"
     outputs = (Out("y", "vector", doc="the inputs concatenated"),)
     count = Param("int", 2, min=1, doc="number of inputs")
 

@@ -40,7 +40,6 @@ class Product(Block):
         ratio: {type: Product, params: {ops: "*/"}}
     """
 
-    family = "discrete"
     outputs = (Out("y", doc="the product"),)
     ops = Param("str", "**", doc="one '*' or '/' per input, for example \"*/\"")
 

@@ -39,7 +39,6 @@ class Quantizer(Block):
         step: {type: Quantizer, params: {interval: 0.5}}
     """
 
-    family = "discrete"
     inputs = (In("u", doc="signal"),)
     outputs = (Out("y", doc="u rounded to a multiple of interval"),)
     interval = Param("float", 0.5, min=0.0, strict_min=True, tunable=True,

@@ -25,7 +25,6 @@ class RateTransition(Block):
         slow_in: {type: RateTransition, rate: 1.0, params: {initial: 0}}
     """
 
-    family = "discrete"
     inputs = (In("in"),)
     outputs = (Out("out"),)
     states = ("buffer",)

@@ -17,7 +17,6 @@ class Relational(Block):
         too_far: {type: Relational, params: {op: ">="}}
     """
 
-    family = "discrete"
     inputs = (In("a", doc="left operand"), In("b", doc="right operand"))
     outputs = (Out("y", initial=False, doc="a op b"),)
     op = Param("choice", "==", choices=tuple(_OPS), doc="the comparison")

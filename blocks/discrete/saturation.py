@@ -13,7 +13,6 @@ class Saturation(Block):
         limit: {type: Saturation, params: {lower: -0.5, upper: 0.5}}
     """
 
-    family = "discrete"
     inputs = (In("u", doc="signal"),)
     outputs = (Out("y", doc="u clipped to [lower, upper]"),)
     lower = Param("float", -0.5, tunable=True, allow_inf=True, doc="lower limit (-inf: none)")

@@ -16,10 +16,10 @@ class Selector(Block):
         xy: {type: Selector, params: {indices: [0, 1]}}
     """
 
-    family = "discrete"
     inputs = (In("u", doc="the vector to pick from"),)
     outputs = (Out("y", doc="u[indices]"),)
-    indices = Param("any", [0], doc="0-based element indices: a list of integers")
+    indices = Param("list", [0], items=Param("int", min=0), min_items=1,
+                    doc="0-based element indices")
 
     def check(self):
         idx = self.indices

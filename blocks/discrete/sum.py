@@ -25,7 +25,6 @@ class Sum(Block):
         error: {type: Sum, params: {signs: "+-"}}
     """
 
-    family = "discrete"
     outputs = (Out("y", doc="the signed sum"),)
     signs = Param("str", "++", doc="one '+' or '-' per input, for example \"+-\"")
 

@@ -14,7 +14,6 @@ class Switch(Block):
         pick: {type: Switch, params: {criterion: ">=", threshold: 0.5}}
     """
 
-    family = "discrete"
     inputs = (In("on_true", doc="passed when the criterion holds"),
               In("ctrl", "scalar", doc="the control signal"),
               In("on_false", doc="passed otherwise"))

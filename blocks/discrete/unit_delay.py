@@ -11,7 +11,6 @@ class UnitDelay(Block):
         delay: {type: UnitDelay, params: {initial: 0}}
     """
 
-    family = "discrete"
     inputs = (In("u", feedthrough=False),)
     outputs = (Out("y", doc="the input of the previous sample"),)
     states = ("x",)

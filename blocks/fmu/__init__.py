@@ -1,4 +1,1 @@
 """Functional Mock-up Units: co-simulation FMUs (FMI 2.0 and 3.0) run inside a graph."""
-from .fmu_block import FMU
-
-BLOCKS = (FMU,)

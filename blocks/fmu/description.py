@@ -95,8 +95,9 @@ def describe(block: Block, path: str) -> Description:
     except ImportError:
         raise block.error("the FMU block runs FMUs through the fmpy package, which is not "
                           "installed", param="file",
-                          hint="install the fmu extra: pip install 'servolink[fmu]' "
-                               "(or pip install fmpy)") from None
+                          hint="install the servolink[fmu] extra from the checkout "
+                               "(servolink is not on PyPI): pip install -e '.[fmu]' in the "
+                               "checkout, or pip install fmpy") from None
     try:
         md = read_model_description(full, validate=False)
     except Exception as exc:  # noqa: BLE001 -- any parse failure is the file's fault

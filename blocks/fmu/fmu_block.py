@@ -98,18 +98,19 @@ class FMU(Block):
                      parameters: {pid.P: 0.3}}}
     """
 
-    family = "fmu"
     states = ("steps_done",)
 
     file = Param("str", doc="path of the .fmu file")
-    parameters = Param("any", {}, tunable=True,
+    parameters = Param("mapping", {}, tunable=True, items=Param("union", options=(
+                           Param("bool"), Param("int"), Param("float", allow_inf=True),
+                           Param("str"))),
                        doc="{variable name: value} set before initialization; tunable "
                            "variables may be changed while running")
     step = Param("float", 0.0, min=0.0, units="s",
                  doc="communication step (0: the block's period)")
-    input_vars = Param("any", [], doc="input variables to use as ports, in order "
+    input_vars = Param("list", [], items=Param("str"), doc="input variables to use as ports, in order "
                                       "(empty: all)")
-    output_vars = Param("any", [], doc="output variables to use as ports, in order "
+    output_vars = Param("list", [], items=Param("str"), doc="output variables to use as ports, in order "
                                        "(empty: all)")
     logging = Param("bool", False, doc="FMU debug logging, printed to standard error")
 

@@ -343,11 +343,15 @@ class CaptureGroup:
 # -- the blocks' shared part ---------------------------------------------------------------
 
 
+def device_param(doc: str) -> Param:
+    """A camera: an index, a device node or stable name, or a video file's path."""
+    return Param("union", options=(Param("int", min=0), Param("str")), doc=doc)
+
+
 class CameraBlock(Block):
     """Shared parameters and behaviour of CameraSource and StereoCamera."""
 
     abstract = True
-    family = "io"
     resolution = Param("vector", None, length=2, integer=True, min=1,
                        doc="[W, H] asked of the camera, read back (default: the camera's)")
     fps = Param("float", None, min=0.001, units="Hz",

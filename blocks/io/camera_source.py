@@ -1,7 +1,6 @@
 from servolink.runtime.api.block import Out
-from servolink.runtime.api.params import Param
 
-from .camera import CameraBlock
+from .camera import CameraBlock, device_param
 
 
 class CameraSource(CameraBlock):
@@ -48,8 +47,8 @@ class CameraSource(CameraBlock):
                Out("stale", "scalar", initial=True, doc="the frame is older than "
                                                         "stale_after_s (bool)"),
                Out("age_s", "scalar", initial=0.0, doc="age of the frame at this tick, s"))
-    device = Param("any", doc="index, /dev/videoN, /dev/v4l/by-id/... or by-path/..., or "
-                              "a video file")
+    device = device_param("index, /dev/videoN, /dev/v4l/by-id/... or by-path/..., or a "
+                          "video file")
     device_params = ("device",)
 
     def output(self):

@@ -40,7 +40,6 @@ class ImageSequence(Block):
         cams: {type: ImageSequence, params: {folder: recordings/run1, at_end: loop}}
     """
 
-    family = "io"
     outputs = (Out("left", "image", initial=None, doc="left image, BGR uint8 H x W x 3"),
                Out("right", "image", initial=None, doc="right image, BGR uint8 H x W x 3"),
                Out("index", "scalar", initial=0, doc="frame number n of this pair (int)"))

@@ -35,7 +35,6 @@ class ImageWriter(Block):
         snap: {type: ImageWriter, params: {folder: out/frames, every: 10}}
     """
 
-    family = "io"
     inputs = (In("image", "image", doc="BGR uint8 H x W x 3, gray, mask or weights"),)
     states = ("_hits", "_numbered")
     folder = Param("str", doc="folder to write to (created if missing)")

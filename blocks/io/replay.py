@@ -72,10 +72,10 @@ class RecordTap(Block):
     values.npz and adds a timestamps.csv row.
     """
 
-    family = "io"
     states = ("_hits",)
     folder = Param("str", doc="this source's folder inside the recording")
-    ports = Param("any", doc="[[name, kind], ...] of the source's outputs")
+    ports = Param("list", items=Param("list", items=Param("str"), length=2),
+                  doc="[[name, kind], ...] of the source's outputs")
 
     def input_ports(self):
         return tuple(In(name, kind) for name, kind in self.ports)
@@ -168,7 +168,6 @@ class Replay(Block):
         rig: {type: Replay, params: {folder: recordings/run1, source: rig}}
     """
 
-    family = "io"
     states = ("_position",)
     folder = Param("str", doc="the recording folder (servolink run --record DIR)")
     source = Param("str", doc="the recorded source block's path in the recording")

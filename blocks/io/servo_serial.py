@@ -48,7 +48,6 @@ class ServoSerial(SerialBlock):
                template: "S{channel}:{angle:.1f}\\n", step_deg: 0.5}}
     """
 
-    family = "io"
     abstract = False
     inputs = (In("angle_deg", "any", doc="degrees, one per channel"),)
     outputs = (Out("sent_deg", "any", doc="the command sent (after limits, rate limit, "

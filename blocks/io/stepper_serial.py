@@ -9,6 +9,10 @@ from .serial_link import SerialBlock, check_template
 PAPER_TEMPLATES = [{"cw": "a{steps}", "ccw": "b{steps}"}, {"cw": "c{steps}", "ccw": "d{steps}"}]
 
 
+# one motor's commands: templates with {steps} (and {motor})
+_MOTOR = Param("record", fields={"cw": Param("str"), "ccw": Param("str")})
+
+
 def _add(old, new):
     return old + new
 
@@ -47,7 +51,6 @@ class StepperSerial(SerialBlock):
                aux_on: "x", aux_off: "y", safe_command: "y"}}
     """
 
-    family = "io"
     abstract = False
     inputs = (In("steps", "any", doc="signed steps per motor (positive: clockwise)"),
               In("aux", "scalar", optional=True, doc="switch (the buzzer), sent on change"))
@@ -56,7 +59,8 @@ class StepperSerial(SerialBlock):
     states = ("_carry", "_position")
 
     baud = Param("int", 9600, min=1, units="bit/s", doc="baud rate")
-    templates = Param("any", PAPER_TEMPLATES[:1],
+    templates = Param("union", PAPER_TEMPLATES[:1], options=(
+                          Param("list", items=_MOTOR, min_items=1), _MOTOR),
                       doc="per motor {cw: ..., ccw: ...} with {steps} (and {motor}); a "
                           "list for several motors")
     end = Param("str", "\n", doc="appended to every command")
@@ -70,18 +74,7 @@ class StepperSerial(SerialBlock):
         return [value] if isinstance(value, dict) else value
 
     def check(self):
-        example = '{cw: "a{steps}", ccw: "b{steps}"}'
-        motors = self._motors()
-        if not isinstance(motors, list) or not motors:
-            raise self.error(f"{self.templates!r} is not a template mapping or a list of them",
-                             param="templates", hint=f"accepted: {example}, or a list with "
-                                                     "one such mapping per motor")
-        for i, motor in enumerate(motors):
-            if not isinstance(motor, dict) or set(motor) != {"cw", "ccw"} or \
-                    not all(isinstance(t, str) for t in motor.values()):
-                raise self.error(f"motor {i}: {motor!r} is not {{cw: ..., ccw: ...}}",
-                                 param="templates",
-                                 hint=f"accepted: {example} (two strings, cw and ccw)")
+        for i, motor in enumerate(self._motors()):
             for key in ("cw", "ccw"):
                 check_template(self, "templates", motor[key], {"steps": 1, "motor": i})
         for name in ("end", "aux_on", "aux_off", "safe_command"):

@@ -1,7 +1,6 @@
 from servolink.runtime.api.block import Out
-from servolink.runtime.api.params import Param
 
-from .camera import CameraBlock
+from .camera import CameraBlock, device_param
 
 
 class StereoCamera(CameraBlock):
@@ -39,9 +38,9 @@ class StereoCamera(CameraBlock):
                    doc="right grab time - left grab time, s"),
                Out("stale", "scalar", initial=True, doc="the older frame is older than "
                                                         "stale_after_s (bool)"))
-    left_device = Param("any", doc="the left camera: index, /dev/videoN, /dev/v4l/... or a "
-                                   "video file")
-    right_device = Param("any", doc="the right camera, likewise")
+    left_device = device_param("the left camera: index, /dev/videoN, /dev/v4l/... or a "
+                               "video file")
+    right_device = device_param("the right camera, likewise")
     device_params = ("left_device", "right_device")
 
     def output(self):

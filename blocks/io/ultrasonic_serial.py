@@ -32,7 +32,6 @@ class UltrasonicSerial(SerialBlock):
                 request: "U\\n", max_age_s: 0.2}}
     """
 
-    family = "io"
     abstract = False
     outputs = (Out("distance_m", "scalar", doc="the latest reading (m)"),
                Out("valid", "scalar", initial=False, doc="fresh and in range"),

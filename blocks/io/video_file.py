@@ -37,7 +37,6 @@ class VideoFile(Block):
         cams: {type: VideoFile, params: {file: recordings/run1_sbs.mp4, at_end: loop}}
     """
 
-    family = "io"
     outputs = (Out("left", "image", initial=None, doc="left image, BGR uint8 H x W x 3"),
                Out("right", "image", initial=None, doc="right image, BGR uint8 H x W x 3"),
                Out("index", "scalar", initial=0, doc="0-based frame number (int)"))

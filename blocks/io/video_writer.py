@@ -61,7 +61,6 @@ class VideoWriter(Block):
         record: {type: VideoWriter, params: {file: out/run1.mp4}}
     """
 
-    family = "io"
     inputs = (In("frame", "image", doc="BGR uint8 H x W x 3 (or gray H x W)"),)
     file = Param("str", doc="the video file to write (.mp4, .avi, .mkv, .mov, .m4v)")
     fps = Param("float", None, min=0, strict_min=True, units="1/s",

@@ -18,9 +18,17 @@ COLORS = {
     "yellow": (40, 200, 220), "orange": (20, 120, 235), "white": (235, 235, 235),
     "black": (20, 20, 20), "gray": (128, 128, 128),
 }
-_OBJECT_KEYS = ("color", "colour", "radius_m", "position_m", "trajectory", "name")
-_SINE_KEYS = ("center_m", "amplitude_m", "frequency_hz", "phase_rad")
-_FLICKER_KEYS = ("amplitude", "frequency_hz", "banding", "line_time_s", "phase_rad")
+_PER_AXIS = Param("union", 0.0, options=(Param("float"), Param("vector", length=3)))
+_COLOR = Param("union", "red", options=(Param("choice", choices=tuple(COLORS)),
+                                        Param("vector", length=3, min=0, max=255)))
+_SINE = Param("record", fields={
+    "center_m": Param("vector", length=3), "amplitude_m": _PER_AXIS,
+    "frequency_hz": _PER_AXIS, "phase_rad": _PER_AXIS})
+_WAYPOINTS = Param("record", fields={"waypoints": Param("matrix"), "loop": Param("bool", False)})
+_OBJECT = Param("record", fields={
+    "color": _COLOR, "colour": _COLOR, "radius_m": Param("float", min=0.0, strict_min=True),
+    "position_m": Param("vector", None, length=3),
+    "trajectory": Param("union", None, options=(_WAYPOINTS, _SINE)), "name": Param("str", "")})
 _NOISE_PAD = 32  # noise is a random window of a precomputed bank this much larger
 
 
@@ -87,7 +95,6 @@ class SyntheticStereo(Block):
             noise_std: 2
     """
 
-    family = "sim"
     inputs = (
         In("pan_left", "scalar", optional=True, default=0.0,
            doc="left camera pan, rad, positive toward +y (left)"),
@@ -110,7 +117,8 @@ class SyntheticStereo(Block):
                      doc="horizontal field of view")
     frame_rate_hz = Param("float", None, min=0.0, strict_min=True, units="Hz",
                           doc="optional: checked against the block's rate")
-    objects = Param("any", [{"color": "red", "radius_m": 0.02, "position_m": [1.0, 0.0, 0.0]}],
+    objects = Param("union", [{"color": "red", "radius_m": 0.02, "position_m": [1.0, 0.0, 0.0]}],
+                    options=(Param("list", items=_OBJECT), _OBJECT),
                     doc="list of balls: {color, radius_m, position_m} or {color, radius_m, "
                         "trajectory} (see above)")
     background = Param("choice", "plain", choices=("plain", "clutter"),
@@ -121,8 +129,12 @@ class SyntheticStereo(Block):
                       doc="standard deviation of the additive sensor noise")
     blur_sigma_px = Param("float", 0.0, min=0.0, units="px", tunable=True,
                           doc="Gaussian blur (optics) standard deviation; 0: none")
-    flicker = Param("any", None, doc="optional {amplitude, frequency_hz (100), banding "
-                                     "(true), line_time_s (period / H), phase_rad (0)}")
+    flicker = Param("record", None, fields={
+        "amplitude": Param("float", 0.1, min=0.0, max=1.0),
+        "frequency_hz": Param("float", 100.0, min=0.0, units="Hz"),
+        "banding": Param("bool", True), "line_time_s": Param("float", None, min=0.0, units="s"),
+        "phase_rad": Param("float", 0.0, units="rad")},
+        doc="optional mains flicker (line_time_s default: period / H)")
     shading = Param("bool", False, doc="Lambert shading of the balls (biases centroids)")
     supersample = Param("int", 16, min=1, max=64, doc="sub-rows per edge pixel of a ball")
     seed = Param("int", 0, min=0, doc="seed of the clutter and the noise")
@@ -154,13 +166,7 @@ class SyntheticStereo(Block):
 
     def _object_list(self):
         objs = self.objects
-        if isinstance(objs, dict):
-            objs = [objs]
-        if not isinstance(objs, (list, tuple)):
-            raise self.error(f"expected a list of objects, got {objs!r}", param="objects",
-                             hint="objects: [{color: red, radius_m: 0.02, position_m: "
-                                  "[1.0, 0.0, 0.0]}]")
-        return objs
+        return [objs] if isinstance(objs, dict) else objs
 
     def _bad(self, what, hint=None):
         return self.error(what, param="objects", hint=hint or
@@ -168,111 +174,51 @@ class SyntheticStereo(Block):
 
     def _parse_object(self, i, spec):
         where = f"object {i}"
-        if not isinstance(spec, dict):
-            raise self._bad(f"{where}: expected a mapping, got {spec!r}")
-        for key in spec:
-            if key not in _OBJECT_KEYS:
-                near = difflib.get_close_matches(str(key), _OBJECT_KEYS, 1)
-                raise self._bad(f"{where}: unknown key '{key}'",
-                                hint=f"did you mean '{near[0]}'?" if near else
-                                "keys: color, radius_m, position_m or trajectory, name")
         color = _color(spec.get("color", spec.get("colour", "red")))
-        if color is None:
-            raise self._bad(f"{where}: color {spec.get('color', spec.get('colour'))!r} is "
-                            "not a colour", hint="a name (" + ", ".join(COLORS) +
-                            ") or [b, g, r] with each 0..255")
         if "radius_m" not in spec:
             raise self._bad(f"{where}: radius_m is missing", hint="give the ball's radius "
                             "in metres, e.g. radius_m: 0.02")
-        radius = spec["radius_m"]
-        if not _real(radius) or not radius > 0:
-            raise self._bad(f"{where}: radius_m {radius!r} is not a positive number")
-        has_pos, has_traj = "position_m" in spec, "trajectory" in spec
+        has_pos = spec.get("position_m") is not None
+        has_traj = spec.get("trajectory") is not None
         if has_pos == has_traj:
             raise self._bad(f"{where}: give exactly one of position_m and trajectory")
         if has_pos:
-            pos = _vec3(spec["position_m"])
-            if pos is None:
-                raise self._bad(f"{where}: position_m {spec['position_m']!r} is not [x, y, z]")
-            motion = ("fixed", pos)
+            motion = ("fixed", np.array(spec["position_m"], dtype=float))
         else:
             motion = self._parse_trajectory(where, spec["trajectory"])
-        return {"color": np.array(color, np.float32), "radius": float(radius),
+        return {"color": np.array(color, np.float32), "radius": float(spec["radius_m"]),
                 "motion": motion}
 
     def _parse_trajectory(self, where, traj):
         hint = ("trajectory: {center_m: [x, y, z], amplitude_m: [ax, ay, az], frequency_hz: "
                 "f} or {waypoints: [[t, x, y, z], ...], loop: false}")
-        if not isinstance(traj, dict):
-            raise self._bad(f"{where}: trajectory {traj!r} is not a mapping", hint=hint)
         if "waypoints" in traj:
-            extra = set(traj) - {"waypoints", "loop"}
-            if extra:
-                raise self._bad(f"{where}: trajectory: unknown key '{sorted(extra)[0]}'",
-                                hint=hint)
-            try:
-                pts = np.array(traj["waypoints"], dtype=float)
-            except (TypeError, ValueError):
-                pts = np.zeros((0, 0))
-            if pts.ndim != 2 or pts.shape[1] != 4 or len(pts) < 1 or \
-                    not np.isfinite(pts).all():
+            pts = np.array(traj["waypoints"], dtype=float)
+            if pts.shape[1] != 4:
                 raise self._bad(f"{where}: trajectory waypoints must be rows [t, x, y, z]",
                                 hint=hint)
             if (np.diff(pts[:, 0]) <= 0).any():
                 raise self._bad(f"{where}: trajectory waypoint times must increase",
                                 hint=hint)
             loop = traj.get("loop", False)
-            if not isinstance(loop, bool):
-                raise self._bad(f"{where}: trajectory loop must be true or false", hint=hint)
             if loop and (len(pts) < 2 or pts[0, 0] != 0):
                 raise self._bad(f"{where}: a looping trajectory needs two or more "
                                 "waypoints, the first at t = 0", hint=hint)
             return ("waypoints", pts, loop)
-        for key in traj:
-            if key not in _SINE_KEYS:
-                raise self._bad(f"{where}: trajectory: unknown key '{key}'", hint=hint)
-        if "center_m" not in traj:
-            raise self._bad(f"{where}: trajectory needs center_m (or waypoints)", hint=hint)
         center = _vec3(traj["center_m"])
-        amp = _vec3(traj.get("amplitude_m", 0.0), broadcast=True)
-        freq = _vec3(traj.get("frequency_hz", 0.0), broadcast=True)
-        phase = _vec3(traj.get("phase_rad", 0.0), broadcast=True)
-        for name, val in (("center_m", center), ("amplitude_m", amp),
-                          ("frequency_hz", freq), ("phase_rad", phase)):
-            if val is None:
-                raise self._bad(f"{where}: trajectory {name} {traj.get(name)!r} is not a "
-                                "number or [x, y, z]", hint=hint)
+        amp, freq, phase = (_vec3(traj.get(name, 0.0), broadcast=True)
+                            for name in ("amplitude_m", "frequency_hz", "phase_rad"))
         return ("sine", center, amp, freq, phase)
 
     def _parse_flicker(self):
         fl = self.flicker
-        if fl is None or fl is False:
+        if fl is None:
             return None
-        hint = "flicker: {amplitude: 0.1, frequency_hz: 100, banding: true}"
-        if not isinstance(fl, dict):
-            raise self.error(f"expected a mapping, got {fl!r}", param="flicker", hint=hint)
-        for key in fl:
-            if key not in _FLICKER_KEYS:
-                raise self.error(f"unknown key '{key}'", param="flicker", hint=hint)
-        amp = fl.get("amplitude", 0.1)
-        freq = fl.get("frequency_hz", 100.0)
-        phase = fl.get("phase_rad", 0.0)
-        line = fl.get("line_time_s")
-        banding = fl.get("banding", True)
-        if not _real(amp) or not 0 <= amp <= 1:
-            raise self.error(f"amplitude {amp!r} is not in [0, 1]", param="flicker", hint=hint)
-        if not _real(freq) or freq < 0:
-            raise self.error(f"frequency_hz {freq!r} is not >= 0", param="flicker", hint=hint)
-        if not _real(phase):
-            raise self.error(f"phase_rad {phase!r} is not a number", param="flicker",
-                             hint=hint)
-        if line is not None and (not _real(line) or line < 0):
-            raise self.error(f"line_time_s {line!r} is not >= 0", param="flicker", hint=hint)
-        if not isinstance(banding, bool):
-            raise self.error(f"banding {banding!r} is not true or false", param="flicker",
-                             hint=hint)
-        return {"amplitude": float(amp), "frequency": float(freq), "phase": float(phase),
-                "line_time": None if line is None else float(line), "banding": banding}
+        fields = type(self).flicker.fields
+        value = {name: fl.get(name, decl.default) for name, decl in fields.items()}
+        return {"amplitude": value["amplitude"], "frequency": value["frequency_hz"],
+                "phase": value["phase_rad"], "line_time": value["line_time_s"],
+                "banding": value["banding"]}
 
     # -- geometry ---------------------------------------------------------------------
     def positions(self, t):

@@ -30,7 +30,6 @@ class LocalizationReport(Block):
         report: {type: LocalizationReport, params: {csv: out/localization.csv}}
     """
 
-    family = "sinks"
     inputs = (In("xyz", "array", doc="estimated positions, one row per object"),
               In("truth", "array", doc="true positions, one row per object"),
               In("valid", "array", optional=True, doc="which rows of xyz are valid"))

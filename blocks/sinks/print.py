@@ -17,7 +17,6 @@ class Print(Block):
         show: {type: Print, params: {label: error, format: ".4f"}}
     """
 
-    family = "sinks"
     inputs = (In("u", doc="the value to print"),)
     label = Param("str", None, doc="name printed before the value (default: the block path)")
     format = Param("str", "", doc="format spec for numbers, such as \".4f\"")

@@ -10,7 +10,6 @@ class Clock(Block):
         clock: {type: Clock}
     """
 
-    family = "sources"
     outputs = (Out("y", "scalar", doc="simulation time (s)"),)
 
     def output(self):

@@ -11,7 +11,6 @@ class Constant(Block):
         setpoint: {type: Constant, params: {value: 1.0}}
     """
 
-    family = "sources"
     outputs = (Out("y"),)
     sample_time = "constant"
     value = Param("numeric", 1.0, tunable=True, doc="the value (a number or a list of numbers)")

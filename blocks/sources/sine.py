@@ -15,7 +15,6 @@ class Sine(Block):
         wave: {type: Sine, params: {amplitude: 2.0, frequency: 6.283185307179586}}
     """
 
-    family = "sources"
     outputs = (Out("y", "scalar", doc="amplitude * sin(frequency * t + phase) + bias"),)
     amplitude = Param("float", 1.0, tunable=True, doc="peak amplitude")
     bias = Param("float", 0.0, tunable=True, doc="offset added to the sine")

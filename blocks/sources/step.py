@@ -14,7 +14,6 @@ class Step(Block):
         start: {type: Step, params: {step_time: 1.0, initial: 0, final: 1}}
     """
 
-    family = "sources"
     outputs = (Out("y", doc="initial before step_time, final from step_time on"),)
     step_time = Param("float", 1.0, units="s", tunable=True, doc="time of the step")
     initial = Param("numeric", 0.0, tunable=True, doc="output before the step")

@@ -1,4 +1,1 @@
 """Stereo geometry: disparity localization."""
-from .disparity_localization import DisparityLocalization
-
-BLOCKS = (DisparityLocalization,)

@@ -58,7 +58,6 @@ class DisparityLocalization(Block):
                    epipolar_tol_px: 2, area_ratio_max: 2, object_radius_m: 0.02}
     """
 
-    family = "stereo"
     inputs = (
         In("left_centroids", "array", doc="left blob centroids, (M, 2) rows [u, v] px"),
         In("right_centroids", "array", doc="right blob centroids, (N, 2) rows [u, v] px"),

@@ -59,7 +59,6 @@ class BlobAnalysis(Block):
         blobs: {type: BlobAnalysis, params: {min_area: 4, max_blobs: 10, order: column_major}}
     """
 
-    family = "vision"
     inputs = (In("mask", kind="image", doc="uint8 mask, nonzero = object"),
               In("weight", kind="image", optional=True, default=None,
                  doc="float32 soft weight in [0, 1] for sub-pixel centroids"))

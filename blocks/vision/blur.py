@@ -25,7 +25,6 @@ class Blur(Block):
         smooth: {type: Blur, params: {kind: gaussian, ksize: 5, sigma: 1.2}}
     """
 
-    family = "vision"
     inputs = (In("image", kind="image", doc="image"),)
     outputs = (Out("image", kind="image", initial=None, doc="smoothed image"),)
     kind = Param("choice", "gaussian", choices=("gaussian", "box", "median"), tunable=True,

@@ -38,7 +38,6 @@ class ColorConvert(Block):
         hsv: {type: ColorConvert, params: {conversion: BGR2HSV}}
     """
 
-    family = "vision"
     inputs = (In("image", kind="image", doc="colour image (BGR unless the conversion says)"),)
     outputs = (Out("image", kind="image", initial=None, doc="converted image"),)
     conversion = Param("choice", "BGR2HSV", choices=tuple(CONVERSIONS),

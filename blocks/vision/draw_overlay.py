@@ -78,7 +78,6 @@ class DrawOverlay(Block):
         overlay: {type: DrawOverlay, params: {color: [0, 255, 0], label: "Z {z_cm:.1f} cm"}}
     """
 
-    family = "vision"
     inputs = (In("image", kind="image", doc="BGR image to draw on (copied)"),
               In("centroids", kind="array", doc="M x 2 [u, v] px"),
               In("xyz", kind="array", optional=True, default=None,

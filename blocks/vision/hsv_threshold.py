@@ -3,7 +3,7 @@ import math
 import cv2
 import numpy as np
 from servolink.runtime.api.block import Block, In, Out
-from servolink.runtime.api.params import Param
+from servolink.runtime.api.params import By, Param
 
 from ._common import describe, reuse
 
@@ -51,46 +51,31 @@ class HSVThreshold(Block):
         red: {type: HSVThreshold, params: {hue: [[0, 10], [170, 180]], val: [70, 255]}}
     """
 
-    family = "vision"
     inputs = (In("image", kind="image", doc="HSV image, OpenCV 8-bit scale"),)
     outputs = (Out("mask", kind="image", initial=None, doc="uint8 0/255 mask"),
                Out("weight", kind="image", initial=None,
                    doc="float32 soft membership in [0, 1] (None unless soft_weight)"))
-    hue = Param("any", [[0, 10], [170, 180]], tunable=True,
-                doc="list of [lo, hi] hue ranges, inclusive, OR'ed; lo > hi wraps through 0")
-    sat = Param("vector", [100, 255], length=2, tunable=True, doc="[lo, hi] saturation, inclusive")
-    val = Param("vector", [70, 255], length=2, tunable=True, doc="[lo, hi] value, inclusive")
-    scale = Param("choice", "opencv8", choices=("opencv8", "unit"),
+    scale = Param("choice", "opencv8", choices=tuple(_FULL),
                   doc="scale of hue/sat/val: opencv8 (H 0..180, S, V 0..255) or unit ([0, 1])")
+    hue = Param("pairs", [[0, 10], [170, 180]], wrap=True, tunable=True, min=0,
+                max=By("scale", **{s: h for s, (h, _) in _FULL.items()}),
+                doc="hue ranges, inclusive, OR'ed; lo > hi wraps through 0")
+    sat = Param("pair", [100, 255], tunable=True, min=0,
+                max=By("scale", **{s: v for s, (_, v) in _FULL.items()}),
+                doc="saturation range, inclusive")
+    val = Param("pair", [70, 255], tunable=True, min=0,
+                max=By("scale", **{s: v for s, (_, v) in _FULL.items()}),
+                doc="value range, inclusive")
     soft_weight = Param("bool", False, doc="also output the soft weight image (else None)")
     chroma_full = Param("float", 255.0, min=0.0, max=255.0, strict_min=True, tunable=True,
                         units="8-bit chroma", doc="chroma S*V/255 at which the weight reaches 1")
 
-    def check(self):
-        self._compute()  # validation only: check() runs on trial values when tuning
-
     def _compute(self):
+        """The inclusive 8-bit bands and limits of the declared ranges (the declaration has
+        checked their shape, order and bounds for the scale)."""
         hspan, sspan = _FULL[self.scale]
-        ranges = self.hue
-        if isinstance(ranges, np.ndarray):
-            ranges = ranges.tolist()
-        bad = self.error(f"{ranges!r} is not a list of [lo, hi] ranges", param="hue",
-                         hint=f"give e.g. [[0, 10], [170, 180]], numbers in [0, {hspan:g}] "
-                              f"(scale {self.scale})")
-        if not isinstance(ranges, (list, tuple)) or not ranges:
-            raise bad
-        if len(ranges) == 2 and all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                                    for v in ranges):
-            ranges = [ranges]  # one range given flat: [0, 10]
         bands = []
-        for pair in ranges:
-            if not isinstance(pair, (list, tuple)) or len(pair) != 2 or not all(
-                    isinstance(v, (int, float)) and not isinstance(v, bool) for v in pair):
-                raise bad
-            lo, hi = float(pair[0]), float(pair[1])
-            if not (0 <= lo <= hspan and 0 <= hi <= hspan):
-                raise self.error(f"range {list(pair)} is outside [0, {hspan:g}]", param="hue",
-                                 hint=f"hue in scale {self.scale} runs from 0 to {hspan:g}")
+        for lo, hi in np.asarray(self.hue, dtype=float).reshape(-1, 2):
             k = 180.0 / hspan
             lo_i, hi_i = _as_int(lo * k, True), min(_as_int(hi * k, False), 179)
             if lo > hi:  # wraps through 0
@@ -100,12 +85,6 @@ class HSVThreshold(Block):
         limits = {}
         for name in ("sat", "val"):
             lo, hi = (float(v) for v in getattr(self, name))
-            if not (0 <= lo <= sspan and 0 <= hi <= sspan):
-                raise self.error(f"{[lo, hi]} is outside [0, {sspan:g}]", param=name,
-                                 hint=f"give [lo, hi] within [0, {sspan:g}] (scale {self.scale})")
-            if lo > hi:
-                raise self.error(f"lo ({lo:g}) is greater than hi ({hi:g})", param=name,
-                                 hint="give [lo, hi] with lo <= hi")
             k = 255.0 / sspan
             limits[name] = (_as_int(lo * k, True), min(_as_int(hi * k, False), 255))
         return bands, limits

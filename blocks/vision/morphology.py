@@ -36,11 +36,12 @@ class Morphology(Block):
         clean: {type: Morphology, params: {ops: [close, open], kernel: [3, 3], shape: rect}}
     """
 
-    family = "vision"
     inputs = (In("mask", kind="image", doc="uint8 0/255 mask"),)
     outputs = (Out("mask", kind="image", initial=None, doc="the mask after the ops"),)
-    ops = Param("any", ["close", "open"], tunable=True,
-                doc="list of erode, dilate, open, close, applied in order")
+    ops = Param("union", ["close", "open"], tunable=True,
+                options=(Param("list", items=Param("choice", choices=tuple(OPS))),
+                         Param("choice", choices=tuple(OPS))),
+                doc="operations applied in order (one, or a list)")
     kernel = Param("vector", [3, 3], length=2, min=1, units="px", tunable=True,
                    doc="structuring element [width, height], integers >= 1")
     shape = Param("choice", "rect", choices=tuple(SHAPES), tunable=True,

@@ -26,7 +26,6 @@ class Resize(Block):
         half: {type: Resize, params: {scale: 0.5, interpolation: area}}
     """
 
-    family = "vision"
     inputs = (In("image", kind="image", doc="image"),)
     outputs = (Out("image", kind="image", initial=None, doc="resized image"),)
     width = Param("int", 0, min=0, units="px", tunable=True, doc="output width (0: see doc)")

@@ -1,11 +1,10 @@
 """The block API: ports, parameters, sample time, feedthrough, output and update phases.
 
-A block is a class with its contract as class-level data, checked when the class is
-defined::
+A block is a class whose declaration is the one statement of its contract, checked when
+the class is defined::
 
     class Gain(Block):
-        '''y = k * u'''
-        family = "discrete"
+        '''Multiply the input by a gain: y = k * u.'''
         inputs = (In("u"),)
         outputs = (Out("y"),)
         k = Param("float", 1.0, tunable=True, doc="gain")
@@ -13,18 +12,24 @@ defined::
         def output(self, u):
             return self.k * u
 
-`output(*inputs)` returns the value of the single output, a tuple for several outputs, or
-nothing for a sink. A block with state declares `states` and implements `start` (initial
-state) and `update(*inputs)` (advance the state once every output of the tick is known).
-Inputs are values, not copies: a block must never modify them.
+The family is the package the class lives in (blocks/discrete/gain.py: discrete); the
+registry discovers the class there. `output(*inputs)` returns the value of the single
+output, a tuple for several outputs, or nothing for a sink. A block with state declares
+`states` and implements `start` (initial state) and `update(*inputs)` (advance the state
+once every output of the tick is known). Inputs are values, not copies: a block must
+never modify them. Its C emitter is found by convention or named by `emitter`
+(docs/writing-blocks.md).
 """
 from __future__ import annotations
 
+import copy
 import inspect
+import sys
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from .errors import GraphError
+from . import sampletime
+from .errors import GraphError, suggest
 from .params import Param
 
 PORT_KINDS = ("scalar", "vector", "array", "image", "any")
@@ -74,7 +79,10 @@ class _NoClock:
 class Block:
     """Base class of every block. See the module docstring for the contract."""
 
-    family: ClassVar[str] = ""
+    family: ClassVar[str] = ""  # derived: the package the class is defined in
+    # The C emitter, "module:Class"; empty: servolink.codegen.emitters.<module>, class
+    # <TypeName>Emitter, when that module exists (codegen/emitter.py).
+    emitter: ClassVar[str] = ""
     inputs: ClassVar[tuple[In, ...]] = ()
     outputs: ClassVar[tuple[Out, ...]] = ()
     sample_time: ClassVar[Any] = "inherit"  # default rule: "inherit", "constant" or a period
@@ -94,12 +102,14 @@ class Block:
         super().__init_subclass__(**kwargs)
         if "type_name" not in cls.__dict__:
             cls.type_name = cls.__name__
+        package, _, module = cls.__module__.rpartition(".")
+        cls.family = package.rpartition(".")[2] or module
         merged: dict[str, Param] = {}
         for base in reversed(cls.__mro__):
             for name, value in vars(base).items():
                 if isinstance(value, Param):
                     merged[name] = value
-        cls.params = merged
+        cls.params = _dependency_order(cls, merged)
         if cls.__dict__.get("abstract", False):
             return
         _check_declaration(cls)
@@ -110,23 +120,33 @@ class Block:
         given = params or {}
         unknown = set(given) - set(self.params)
         if unknown:
-            from .errors import suggest
             name = sorted(unknown)[0]
-            raise self.error(f"unknown parameter '{name}'",
+            raise self.error(f"unknown parameter '{name}'", param=name,
                              hint=suggest(name, self.params, "one of the parameters"))
         for name, decl in self.params.items():
-            if name in given:
-                try:
-                    value = decl.validate(given[name])
-                except GraphError as exc:
-                    raise exc.located(path=path) from None
-            elif decl.required:
-                raise self.error(f"parameter '{name}' is required",
+            if name not in given and decl.required:
+                raise self.error(f"parameter '{name}' is required", param=name,
                                  hint=f"give it under params: ({decl.accepted()})")
-            else:
-                value = decl.default
-            setattr(self, name, value)
-        self.check()
+            setattr(self, name, decl.default)
+        try:
+            validated(self, given)
+            self.check()
+        except GraphError as exc:
+            raise exc.located(path=path) from None
+
+    def changed(self, changes: dict[str, Any]) -> dict[str, Any]:
+        """New values for some parameters, validated against the block's other values and
+        its cross-parameter check() on a copy; the block itself is not touched (it may be
+        running on another thread). The one check of a parameter change: --set, --params,
+        live tuning, saving and code generation all come here or through the constructor.
+        Raises GraphError with .param and .path."""
+        trial = copy.copy(self)
+        try:
+            values = validated(trial, changes)
+            trial.check()
+        except GraphError as exc:
+            raise exc.located(path=self.path) from None
+        return values
 
     # -- hooks a block may override ---------------------------------------------------
     def input_ports(self) -> tuple[In, ...]:
@@ -148,6 +168,12 @@ class Block:
         rates and self.connected: raise self.error(..., param=...). Runs at build time, so
         `servolink check` reports it with the file and line of the block."""
 
+    def configure_rates(self, in_rate: Any, out_rate: Any) -> dict | None:
+        """A rate transition overrides this: given its input's and its own rate (in base
+        ticks; None for constant), return {"output": (hit, task), "update": (hit, task) or
+        None}. Links into such a block may cross rates."""
+        return None
+
     def start(self) -> None:
         """Set the initial state. Called at the start of a run and on a model reset."""
 
@@ -168,6 +194,11 @@ class Block:
     def params_changed(self, names: set[str]) -> None:
         """Recompute anything derived from parameters, after a tuning commit."""
 
+    def wait_frame(self, timeout: float | None = None) -> bool:
+        """A frame source overrides this: block until a new frame has arrived (True) or
+        `timeout` seconds passed (False). `--follow BLOCK` paces the ticks by it."""
+        raise NotImplementedError
+
     def stats(self) -> dict[str, Any] | None:
         """A device's counters since start (frames, faults, reconnects, ...), as a flat
         dict of numbers, strings and booleans; the run's statistics list every block that
@@ -183,17 +214,15 @@ class Block:
         return clock.tick * clock.numerator / clock.denominator
 
     def error(self, message: str, param: str | None = None, hint: str | None = None) -> GraphError:
-        if param:
+        if param and not message.startswith(f"parameter '{param}'"):
             message = f"parameter '{param}': {message}"
-        return GraphError(message, path=self.path, hint=hint)
+        return GraphError(message, path=self.path, hint=hint, param=param)
 
     def warn(self, message: str) -> None:
         """Tell the user something that does not stop the run (on standard error)."""
-        import sys
         print(f"warning: {self.path}: {message}", file=sys.stderr)
 
     def get_state(self) -> dict[str, Any]:
-        import copy
         return {name: copy.deepcopy(getattr(self, name)) for name in self.states}
 
     def set_state(self, state: dict[str, Any]) -> None:
@@ -205,6 +234,12 @@ class Block:
         return cls.update is not Block.update
 
     @classmethod
+    def overrides(cls, hook: str) -> bool:
+        """Whether the class implements one of Block's optional hooks (configure_rates,
+        wait_frame, safe, stats, ...)."""
+        return getattr(cls, hook) is not getattr(Block, hook)
+
+    @classmethod
     def doc(cls) -> str:
         return inspect.cleandoc(cls.__doc__ or "")
 
@@ -214,8 +249,6 @@ def _check_declaration(cls: type[Block]) -> None:
     where = f"block class {cls.__module__}.{cls.__qualname__}"
     if not cls.__doc__ or not cls.__doc__.strip():
         raise TypeError(f"{where}: a block needs a docstring (its datasheet)")
-    if not cls.family:
-        raise TypeError(f"{where}: declare its family (the folder it lives in under blocks/)")
     if cls.output is Block.output:
         raise TypeError(f"{where}: implement output(), even a sink consumes its inputs there")
     for group in ("inputs", "outputs"):
@@ -231,7 +264,6 @@ def _check_declaration(cls: type[Block]) -> None:
         raise TypeError(f"{where}: declares states {cls.states} but no update() to advance them")
     if cls.states and cls.start is Block.start:
         raise TypeError(f"{where}: declares states, so start() must set their initial values")
-    from . import sampletime
     try:
         sampletime.parse(cls.sample_time)
     except GraphError as exc:
@@ -249,3 +281,59 @@ def _check_declaration(cls: type[Block]) -> None:
                                                    "input_rates"})
     if clash:
         raise TypeError(f"{where}: parameter names {sorted(clash)} are reserved")
+    for name, decl in cls.params.items():
+        for other in decl.depends_on():
+            ruler = cls.params.get(other)
+            by = [b for b in (decl.min, decl.max) if getattr(b, "param", None) == other]
+            if ruler is None or ruler.kind != "choice":
+                raise TypeError(f"{where}: parameter {name!r} follows {other!r}, which is not "
+                                "a choice parameter of the block")
+            missing = [c for b in by for c in ruler.choices if c not in b.by_choice]
+            if missing:
+                raise TypeError(f"{where}: parameter {name!r}: By({other!r}) has no bound "
+                                f"for {missing[0]!r}")
+    defaults = type("Defaults", (), {n: d.default for n, d in cls.params.items()})()
+    for name, decl in cls.params.items():
+        if decl.depends_on() and not decl.required and decl.default is not None:
+            try:
+                decl.validate(decl.default, defaults)
+            except GraphError as exc:
+                raise TypeError(f"{where}: the default of {name!r}: {exc}") from None
+
+
+def _dependency_order(cls: type, params: dict[str, Param]) -> dict[str, Param]:
+    """Declaration order, except that a parameter whose bounds follow another comes
+    after it (so it is validated against the value in force)."""
+    ordered: dict[str, Param] = {}
+
+    def place(name: str, seen: tuple[str, ...]) -> None:
+        if name in ordered:
+            return
+        if name in seen:
+            raise TypeError(f"block class {cls.__qualname__}: parameter bounds follow each "
+                            f"other in a circle: {' -> '.join(seen + (name,))}")
+        for other in sorted(params[name].depends_on()):
+            if other in params:
+                place(other, seen + (name,))
+        ordered[name] = params[name]
+
+    for name in params:
+        place(name, ())
+    return ordered
+
+
+def validated(block: Block, changes: dict[str, Any]) -> dict[str, Any]:
+    """The canonical values of `changes`, each checked once against the block's other
+    values (set on `block` as they are validated, in dependency order), and every
+    parameter whose bounds follow a changed one checked again at its current value."""
+    values: dict[str, Any] = {}
+    for name, decl in block.params.items():
+        if name in changes:
+            value = decl.validate(changes[name], block)
+            setattr(block, name, value)
+            values[name] = value
+        elif decl.depends_on() & set(values):
+            current = getattr(block, name)
+            if current is not None:
+                decl.validate(current, block)
+    return values

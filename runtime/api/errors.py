@@ -13,13 +13,14 @@ class GraphError(Exception):
     """
 
     def __init__(self, message: str, *, file: str | None = None, line: int | None = None,
-                 path: str | None = None, hint: str | None = None):
+                 path: str | None = None, hint: str | None = None, param: str | None = None):
         super().__init__(message)
         self.message = message
         self.file = file
         self.line = line
         self.path = path
         self.hint = hint
+        self.param = param  # the block parameter the mistake is in, when there is one
 
     def located(self, file: str | None = None, line: int | None = None,
                 path: str | None = None) -> GraphError:

@@ -1,19 +1,22 @@
-"""The block registry: explicit, no source scanning.
+"""The block registry: block classes are discovered, not listed.
 
-Built-in families list their block classes in `BLOCKS` in their package's __init__;
-third-party libraries register through the entry-point group ``servolink.blocks``, whose
-entries point at a module (or object) with a `BLOCKS` sequence.
+Every module below the built-in package `servolink.blocks`, and below each package or
+module that an installed distribution names in the entry-point group ``servolink.blocks``,
+is imported; each concrete Block class defined there is registered under its type name.
+A block's family is the package it is defined in.
 """
 from __future__ import annotations
 
 import importlib
+import pkgutil
 from importlib import metadata
+from types import ModuleType
 
 from .block import Block
 from .errors import GraphError, suggest
 
-BUILTIN_FAMILIES = ("sources", "discrete", "control", "sinks", "vision", "stereo", "sim", "io",
-                    "fmu")
+BUILTIN_PACKAGE = "servolink.blocks"
+ENTRY_POINT_GROUP = "servolink.blocks"
 
 _registry: dict[str, type[Block]] = {}
 _loaded = False
@@ -33,17 +36,32 @@ def register(cls: type[Block]) -> type[Block]:
     return cls
 
 
+def blocks_in(module: ModuleType) -> list[type[Block]]:
+    """The concrete block classes defined in a module (not those it imports)."""
+    return [value for value in vars(module).values()
+            if isinstance(value, type) and issubclass(value, Block)
+            and value.__module__ == module.__name__ and not value.__dict__.get("abstract")]
+
+
+def discover(package: str) -> list[type[Block]]:
+    """Import a module, or a package and every module below it; their block classes."""
+    root = importlib.import_module(package)
+    modules = [root]
+    if hasattr(root, "__path__"):
+        for info in pkgutil.walk_packages(root.__path__, prefix=root.__name__ + "."):
+            modules.append(importlib.import_module(info.name))
+    return [cls for module in modules for cls in blocks_in(module)]
+
+
 def _load() -> None:
     global _loaded
     if _loaded:
         return
     _loaded = True
-    for family in BUILTIN_FAMILIES:
-        module = importlib.import_module(f"servolink.blocks.{family}")
-        for cls in module.BLOCKS:
-            register(cls)
-    for entry in metadata.entry_points(group="servolink.blocks"):
-        for cls in entry.load().BLOCKS:
+    for cls in discover(BUILTIN_PACKAGE):
+        register(cls)
+    for entry in metadata.entry_points(group=ENTRY_POINT_GROUP):
+        for cls in discover(entry.value.partition(":")[0]):
             register(cls)
 
 

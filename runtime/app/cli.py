@@ -141,8 +141,8 @@ def _follower(model: Any, path: str | None) -> Any:
         return None
     from ..api.errors import suggest
     cb = model.by_path.get(path)
-    if cb is None or not hasattr(cb.block, "wait_frame"):
-        sources = [p for p, c in model.by_path.items() if hasattr(c.block, "wait_frame")]
+    if cb is None or not cb.block.overrides("wait_frame"):
+        sources = [p for p, c in model.by_path.items() if c.block.overrides("wait_frame")]
         raise GraphError(f"--follow {path}: not a block that delivers frames",
                          hint=suggest(path, sources, "a camera block") if sources else
                          "the graph has no camera block (CameraSource, StereoCamera)")

@@ -61,7 +61,7 @@ def compile_flat(flat: FlatGraph) -> Model:
         cb = CompiledBlock(path=path, block=block, where=fb.where, rate=rate, index=index,
                            inserted=fb.inserted, param_sources=fb.param_sources,
                            param_deps=fb.param_deps, tick_rate=out_rate)
-        if hasattr(block, "configure_rates"):
+        if block.overrides("configure_rates"):
             driver = flat.drivers[(path, "in")]
             in_rate = rates[driver.path]
             block.input_rates = {"in": in_rate}

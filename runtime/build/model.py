@@ -7,7 +7,6 @@ scheduler applies them between two ticks.
 """
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Any
@@ -15,7 +14,7 @@ from typing import Any
 from ..api.block import Block
 from ..api.errors import GraphError, suggest
 from .graph import Where
-from ..api.sampletime import CONSTANT, Rate, TickRate
+from ..api.sampletime import Rate, TickRate
 from .workspace import Entry
 
 
@@ -119,6 +118,7 @@ class Model:
         Raises GraphError naming the first bad entry.
         """
         plan = ChangePlan()
+        requested: dict[CompiledBlock, dict[str, Any]] = {}  # validated once, below
         for name, value in changes.items():
             if name in self.workspace:
                 entry = self.workspace[name]
@@ -141,10 +141,7 @@ class Model:
                 raise GraphError(f"parameter '{pname}' is not tunable", path=cb.path,
                                  hint="it changes the block's structure; set it in the graph "
                                       "file or with --set before the run")
-            try:
-                plan.blocks.setdefault(cb, {})[pname] = decl.validate(value)
-            except GraphError as exc:
-                raise exc.located(path=cb.path) from None
+            requested.setdefault(cb, {})[pname] = value
         if plan.workspace:
             saved = {e: (e.raw, e.value, e.evaluated, e.depends_on)
                      for e in self.workspace.values()}
@@ -153,25 +150,15 @@ class Model:
                 for cb in self.blocks:
                     for pname, deps in cb.param_deps.items():
                         if deps & set(plan.workspace):
-                            raw, scope, where = cb.param_sources[pname]
-                            value, _ = scope.evaluate(raw, where.file, where.line, cb.path)
-                            try:
-                                decl = cb.block.params[pname]
-                                plan.blocks.setdefault(cb, {})[pname] = decl.validate(value)
-                            except GraphError as exc:
-                                raise exc.located(path=cb.path) from None
+                            text, scope, where = cb.param_sources[pname]
+                            value, _ = scope.evaluate(text, where.file, where.line, cb.path)
+                            requested.setdefault(cb, {})[pname] = value
             finally:
                 for entry, (raw, value, evaluated, deps) in saved.items():
                     entry.raw, entry.value, entry.evaluated, entry.depends_on = \
                         raw, value, evaluated, deps
-        for cb, values in plan.blocks.items():  # cross-parameter checks, on a trial copy
-            trial = copy.copy(cb.block)  # the running block is never touched (other thread)
-            try:
-                for name, value in values.items():
-                    setattr(trial, name, value)
-                trial.check()
-            except GraphError as exc:
-                raise exc.located(path=cb.path) from None
+        for cb, values in requested.items():  # on a copy: the running block is never touched
+            plan.blocks[cb] = cb.block.changed(values)
         return plan
 
     def _set_workspace(self, raws: dict[Entry, Any]) -> None:
@@ -196,5 +183,3 @@ class Model:
                 setattr(cb.block, name, value)
             cb.block.params_changed(set(values))
 
-    def is_constant(self, cb: CompiledBlock) -> bool:
-        return cb.rate == CONSTANT

@@ -97,7 +97,7 @@ def propagate(flat: FlatGraph) -> dict[str, Rate | str]:
 
 
 def _is_rt(fb: FlatBlock) -> bool:
-    return hasattr(fb.block, "configure_rates")
+    return fb.block.overrides("configure_rates")
 
 
 def check_transitions(flat: FlatGraph, rates: dict[str, Rate | str]) -> list[InsertedTransition]:

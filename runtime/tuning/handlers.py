@@ -90,7 +90,7 @@ class Api:
         blocks = []
         by_block: dict[str, list] = {}
         for name, (cb, pname, decl) in block_params.items():
-            info = decl.describe()
+            info = decl.describe(cb.block)  # bounds in force for this block
             info.pop("required", None)
             entry = {"name": pname, "full_name": name, **info}
             try:

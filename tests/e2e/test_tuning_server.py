@@ -115,7 +115,9 @@ def test_model_lists_blocks_parameters_workspace_signals_and_rates(thesis):
     blocks = {b["path"]: b for b in model["blocks"]}
     sat = {p["name"]: p for p in blocks["detect_left/threshold"]["params"]}["sat"]
     assert sat["full_name"] == "detect_left/threshold.sat"
-    assert sat["tunable"] and sat["kind"] == "vector" and sat["length"] == 2
+    # a [lo, hi] pair whose bounds follow scale (opencv8 by default: S in 0..255)
+    assert sat["tunable"] and sat["kind"] == "pair" and not sat["wrap"]
+    assert (sat["min"], sat["max"], sat["bounds_follow"]) == (0, 255, ["scale"])
     assert sat["value"] == [100, 255]
     assert blocks["detect_left/threshold"]["type"] == "HSVThreshold"
     objects = {p["name"]: p for p in blocks["rig"]["params"]}["objects"]

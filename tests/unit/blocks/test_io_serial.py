@@ -365,7 +365,7 @@ def test_stepper_commands_piling_up_are_summed_not_lost(peers):
 
 
 def test_stepper_bad_templates_say_what_is_accepted():
-    with pytest.raises(GraphError, match=r"motor 1: .* is not \{cw: \.\.\., ccw: \.\.\.\}"):
+    with pytest.raises(GraphError, match=r"templates': item 1: unknown key 'left'"):
         block("StepperSerial", port="loop://", templates=[{"cw": "a{steps}", "ccw": "b"},
                                                          {"left": "c"}])
     with pytest.raises(GraphError, match=r"uses the field \{n\}"):

@@ -230,17 +230,18 @@ def test_ball_behind_the_camera_is_not_visible():
 
 
 @pytest.mark.parametrize("objects, match", [
-    ([{"color": "red", "position_m": [1, 0, 0]}], "radius_m is missing"),
+    ([{"color": "red", "position_m": [1, 0, 0]}], "'radius_m' is required"),
     ([{"color": "purple", "radius_m": 0.02, "position_m": [1, 0, 0]}], "purple"),
-    ([{"color": [0, 0, 300], "radius_m": 0.02, "position_m": [1, 0, 0]}], "colour"),
-    ([{"radius_m": -1, "position_m": [1, 0, 0]}], "positive"),
+    ([{"color": [0, 0, 300], "radius_m": 0.02, "position_m": [1, 0, 0]}],
+     "item 0: 'color': [0, 0, 300] is out of range"),
+    ([{"radius_m": -1, "position_m": [1, 0, 0]}], r"'radius_m': -1.0 is out of range"),
     ([{"radius_m": 0.02, "position_m": [1, 0]}], "position_m"),
     ([{"radius_m": 0.02}], "exactly one of position_m and trajectory"),
     ([{"radius_m": 0.02, "positon_m": [1, 0, 0]}], "did you mean 'position_m'"),
     ([{"radius_m": 0.02, "trajectory": {"amplitude_m": 0.1}}], "center_m"),
     ([{"radius_m": 0.02, "trajectory": {"waypoints": [[1, 0, 0, 0], [0, 1, 0, 0]]}}],
      "increase"),
-    ("a ball", "list of objects"),
+    ("a ball", "'a ball' is not a list of"),
 ])
 def test_object_errors_name_the_parameter(objects, match):
     with pytest.raises(GraphError, match="objects") as info:
