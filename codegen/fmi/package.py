@@ -51,7 +51,8 @@ VARIABILITY = {"tunable": "SL_TUNABLE", "fixed": "SL_FIXED", "discrete": "SL_DIS
 
 # -- locating things ---------------------------------------------------------------------
 
-FMPY_INSTALL_HINT = "install the fmu extra: pip install 'servolink[fmu]' (or pip install fmpy)"
+FMPY_INSTALL_HINT = ("install the servolink[fmu] extra from the checkout (servolink is not "
+                     "on PyPI): pip install -e '.[fmu]' in the checkout, or pip install fmpy")
 
 
 def fmi_headers() -> str:

@@ -1,6 +1,7 @@
 """Live tuning (External Mode): the tuning server, its scheduler-side monitor, saving.
 
-aiohttp is an optional dependency (`pip install 'servolink[tune]'`); it is imported only
+aiohttp is an optional dependency (the `tune` extra: `pip install -e '.[tune]'` in the
+checkout, since servolink is not on PyPI); it is imported only
 when a server is made, so the rest of servolink runs without it.
 """
 from __future__ import annotations
@@ -9,7 +10,8 @@ from typing import Any
 
 from ..api.errors import GraphError
 
-INSTALL_HINT = "install the tuning extra: pip install 'servolink[tune]' (or pip install aiohttp)"
+INSTALL_HINT = ("install the servolink[tune] extra from the checkout (servolink is not on "
+                "PyPI): pip install -e '.[tune]' in the checkout, or pip install aiohttp")
 
 
 def require_aiohttp() -> None:

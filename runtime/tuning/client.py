@@ -15,9 +15,9 @@ import urllib.parse
 from typing import Any, TextIO
 
 from ..api.errors import GraphError, suggest
+from . import INSTALL_HINT
 
 TIMEOUT_S = 10.0
-INSTALL_HINT = "install the tune extra: pip install 'servolink[tune]' (or pip install aiohttp)"
 
 
 class Client:

@@ -247,8 +247,9 @@ def test_watch_without_aiohttp_says_how_to_install_it(stub, capsys, monkeypatch)
     monkeypatch.setitem(sys.modules, "aiohttp", None)
     code, _, err = tune(capsys, stub.url, "watch", "localize.count")
     assert code == 2
-    assert err == ("error: watch needs aiohttp (the WebSocket client); install the tune "
-                   "extra: pip install 'servolink[tune]' (or pip install aiohttp)\n")
+    assert err == ("error: watch needs aiohttp (the WebSocket client); install the "
+                   "servolink[tune] extra from the checkout (servolink is not on PyPI): pip "
+                   "install -e '.[tune]' in the checkout, or pip install aiohttp\n")
 
 
 @pytest.fixture

@@ -560,4 +560,4 @@ def test_cli_tune_without_aiohttp_says_how_to_install(write_graph, monkeypatch, 
     import sys
     monkeypatch.setitem(sys.modules, "aiohttp", None)
     assert main(["run", write_graph(TWO_GAINS), "--tune", "0", "--steps", "1"]) == 2
-    assert "pip install 'servolink[tune]'" in capsys.readouterr().err
+    assert "pip install -e '.[tune]' in the checkout" in capsys.readouterr().err
