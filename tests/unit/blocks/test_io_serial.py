@@ -433,11 +433,13 @@ def test_stepper_steps_while_the_link_is_down_are_dropped_and_counted(tmp_path, 
 
 # -- UltrasonicSerial -------------------------------------------------------------------
 
-def wait_reading(b, expected, timeout=3.0):
+def wait_reading(b, expected, timeout=3.0, valid=None):
+    """Output until the distance is `expected` (and valid is `valid`, unless None); the
+    timeout only guards against a hang."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         out = b.output()
-        if out[0] == pytest.approx(expected):
+        if out[0] == pytest.approx(expected) and valid in (None, out[1]):
             return out
         time.sleep(0.005)
     return b.output()
@@ -467,8 +469,9 @@ def test_ultrasonic_centimetres_on_request_and_stale_readings(peers):
     b = block("UltrasonicSerial", port=sonar.name, pattern=r"(\d+) ?cm", scale=0.01,
               request="?", max_age_s=0.3)
     b.start()
-    distance, valid, age = wait_reading(b, 0.87)
-    assert (distance, valid) == (0.87, True) and age < 0.3
+    # the board answers every request, so a valid reading comes however busy the machine
+    distance, valid, age = wait_reading(b, 0.87, valid=True)
+    assert (distance, valid) == (0.87, True) and age <= 0.3  # valid: no older than max_age_s
     assert sonar.received().startswith(b"?")
     sonar.respond = None  # the board stops answering: the reading goes stale
     time.sleep(0.35)
