@@ -491,8 +491,9 @@ class Param:
         number = self._number_schema(owner)
         pair: dict[str, Any] = {"type": "array", "items": number, "minItems": 2,
                                 "maxItems": 2}
-        if not self.wrap:
-            pair["allOf"] = _ordered_pair_clauses(*self.bounds(owner), self.integer)
+        clauses = [] if self.wrap else _ordered_pair_clauses(*self.bounds(owner), self.integer)
+        if clauses:
+            pair["allOf"] = clauses
         return pair
 
 
@@ -500,22 +501,24 @@ class Param:
 REFERENCE = {"type": "string", "pattern": r"\$"}
 
 # JSON Schema cannot compare two items of an array, so lo <= hi is stated as "lo >= t
-# implies hi >= t" at thresholds across the declared bounds: exact for whole numbers,
-# and at a grid of 1/100 of the range for real ones (the compiler checks every pair).
-_MAX_THRESHOLDS = 256
+# implies hi >= t" at thresholds across the declared bounds: every whole number in them
+# (where there are at most 256) and every 1/100 of the range. Exact for whole numbers; a
+# real pair is refused when a threshold falls between hi and lo (the compiler refuses
+# every inverted pair).
+_MAX_WHOLE_THRESHOLDS = 256
+_FRACTION_STEPS = 100
 
 
 def _ordered_pair_clauses(lo: float | None, hi: float | None, integer: bool) -> list[dict]:
     if lo is None or hi is None or not (math.isfinite(lo) and math.isfinite(hi)) or hi <= lo:
         return []
-    if integer and hi - lo <= _MAX_THRESHOLDS:
-        thresholds = [float(t) for t in range(math.floor(lo) + 1, math.floor(hi) + 1)]
-    else:
-        steps = 100 if not integer else _MAX_THRESHOLDS
-        thresholds = [lo + (hi - lo) * k / steps for k in range(1, steps + 1)]
-    clauses = []
-    for t in thresholds:
-        clauses.append({"if": {"prefixItems": [{"type": "number", "minimum": t}]},
-                        "then": {"prefixItems": [True, {"anyOf": [
-                            {"type": "number", "minimum": t}, {"type": "string"}]}]}})
-    return clauses
+    thresholds = set()
+    if hi - lo <= _MAX_WHOLE_THRESHOLDS:
+        thresholds |= {float(t) for t in range(math.floor(lo) + 1, math.floor(hi) + 1)}
+    if not integer or not thresholds:
+        thresholds |= {lo + (hi - lo) * k / _FRACTION_STEPS
+                       for k in range(1, _FRACTION_STEPS + 1)}
+    return [{"if": {"prefixItems": [{"type": "number", "minimum": t}]},
+             "then": {"prefixItems": [True, {"anyOf": [{"type": "number", "minimum": t},
+                                                       {"type": "string"}]}]}}
+            for t in sorted(thresholds)]

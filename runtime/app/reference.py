@@ -5,6 +5,8 @@ tests/unit/runtime/app/test_reference.py fails when the committed page and the r
 """
 from __future__ import annotations
 
+import hashlib
+import json
 import sys
 from typing import Any
 
@@ -114,29 +116,30 @@ def reference_page() -> str:
     return "\n".join(lines).rstrip() + "\n"
 
 
-def _param_schema(decl: Any) -> dict:
-    ref = {"type": "string", "pattern": r"\$"}
-    kind = decl.kind
-    if kind == "float":
-        schema: dict[str, Any] = {"type": "number"}
-    elif kind == "int":
-        schema = {"type": "integer"}
-    elif kind == "bool":
-        schema = {"type": "boolean"}
-    elif kind == "str":
-        return {"type": "string", "description": decl.doc}
-    elif kind == "choice":
-        return {"enum": list(decl.choices), "description": decl.doc}
-    elif kind in ("numeric", "vector", "matrix"):
-        schema = {"anyOf": [{"type": "number"}, {"type": "array"}]}
-    else:
-        return {"description": decl.doc}
-    if decl.min is not None and "type" in schema:
-        schema["exclusiveMinimum" if decl.strict_min else "minimum"] = decl.min
-    if decl.max is not None and "type" in schema:
-        schema["maximum"] = decl.max
-    return {"anyOf": [schema, ref], "description": decl.doc + (
-        f" [{decl.units}]" if decl.units else "")}
+def _block_params_schema(cls: type[Block]) -> dict:
+    """The `params:` of one block type: each parameter's schema from its declaration;
+    bounds that follow a choice parameter (By) become one if/then per choice (the
+    default choice also where the parameter is not written)."""
+    params = {name: decl.json_schema() for name, decl in cls.params.items()}
+    schema: dict[str, Any] = {"type": "object", "properties": params,
+                              "additionalProperties": False}
+    required = [name for name, decl in cls.params.items() if decl.required]
+    if required:
+        schema["required"] = required
+    conditions = []
+    for name, decl in cls.params.items():
+        for ruler in sorted(decl.depends_on()):
+            ruling = cls.params[ruler]
+            for choice in ruling.choices:
+                chosen: dict[str, Any] = {"properties": {ruler: {"const": choice}},
+                                          "required": [ruler]}
+                if choice == ruling.default:
+                    chosen = {"anyOf": [chosen, {"not": {"required": [ruler]}}]}
+                conditions.append({"if": chosen, "then": {"properties": {
+                    name: decl.json_schema(choice)}}})
+    if conditions:
+        schema["allOf"] = conditions
+    return schema
 
 
 def json_schema() -> dict:
@@ -147,11 +150,11 @@ def json_schema() -> dict:
                       {"enum": ["inherit", "constant"]}]}
     variants = []
     for name, cls in registry.all_blocks().items():
-        params = {p: _param_schema(d) for p, d in cls.params.items()}
-        variants.append({
-            "if": {"properties": {"type": {"const": name}}, "required": ["type"]},
-            "then": {"properties": {"params": {"type": "object", "properties": params,
-                                               "additionalProperties": False}}}})
+        then: dict[str, Any] = {"properties": {"params": _block_params_schema(cls)}}
+        if any(decl.required for decl in cls.params.values()):
+            then["required"] = ["params"]
+        variants.append({"if": {"properties": {"type": {"const": name}}, "required": ["type"]},
+                         "then": then})
     block = {
         "type": "object", "additionalProperties": False,
         "properties": {
@@ -174,9 +177,51 @@ def json_schema() -> dict:
         "threads": {"type": "integer", "minimum": 1, "maximum": 64},
     }
     assert set(top) == set(TOP_KEYS)
+    defs: dict[str, Any] = {}
+    block = _share_repeats(block, defs)
     return {"$schema": "https://json-schema.org/draft/2020-12/schema",
             "title": "servolink graph", "type": "object", "required": ["servolink", "blocks"],
-            "additionalProperties": False, "properties": top, "$defs": {"block": block}}
+            "additionalProperties": False, "properties": top,
+            "$defs": {"block": block, **defs}}
+
+
+_SHARED_SIZE = 2000  # characters of JSON from which a repeated subschema is shared
+NAMED_SCHEMAS = ("properties", "patternProperties", "$defs")  # maps of name -> schema
+
+
+def _share_repeats(schema: Any, defs: dict[str, Any]) -> Any:
+    """The same schema with each large subschema that occurs more than once (the lo <= hi
+    clauses of pairs with the same bounds, mostly) written once under $defs."""
+    counts: dict[str, int] = {}
+
+    def count(node: Any) -> None:
+        if isinstance(node, dict):
+            text = json.dumps(node, sort_keys=True)
+            if len(text) >= _SHARED_SIZE:
+                counts[text] = counts.get(text, 0) + 1
+            for value in node.values():
+                count(value)
+        elif isinstance(node, list):
+            for value in node:
+                count(value)
+
+    def share(node: Any, is_schema: bool = True) -> Any:
+        if isinstance(node, dict):
+            text = json.dumps(node, sort_keys=True)
+            # a `properties` map holds schemas but is not one: it cannot become a $ref
+            inner = {key: share(value, key not in NAMED_SCHEMAS) if is_schema else
+                     share(value) for key, value in node.items()}
+            if is_schema and counts.get(text, 0) > 1:
+                name = f"shared{hashlib.sha1(text.encode()).hexdigest()[:10]}"
+                defs.setdefault(name, inner)
+                return {"$ref": f"#/$defs/{name}"}
+            return inner
+        if isinstance(node, list):
+            return [share(value) for value in node]
+        return node
+
+    count(schema)
+    return share(schema)
 
 
 if __name__ == "__main__":
