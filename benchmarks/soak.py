@@ -124,6 +124,7 @@ class SlowTickExplainer:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from servolink.runtime.api.text import counted
     from servolink.runtime.build.compiler import compile_file
     from servolink.runtime.run.pacing import Runner, TickStats
     from servolink.runtime.run.scheduler import Simulator
@@ -177,7 +178,7 @@ def main(argv: list[str] | None = None) -> int:
 
         load = os.getloadavg()
         print(f"soak: {model.name} at {1 / period:.2f} Hz, {width}x{height}, "
-              f"{args.tasking}-tasking, {args.minutes:g} min ({steps} ticks), warm-up "
+              f"{args.tasking}-tasking, {args.minutes:g} min ({counted(steps, 'tick')}), warm-up "
               f"{warmup:g} s; load average before {load[0]:.2f} {load[1]:.2f} "
               f"{load[2]:.2f}, {os.cpu_count()} CPUs", file=sys.stderr, flush=True)
         sampler = threading.Thread(target=sample, daemon=True)
@@ -191,7 +192,7 @@ def main(argv: list[str] | None = None) -> int:
     print(stats.summary())
     if explainer is not None:
         print(explainer.report(began_perf))
-    print(f"ran {ran} ticks in {wall:.1f} s (model time {ran * period:.1f} s)")
+    print(f"ran {counted(ran, 'tick')} in {wall:.1f} s (model time {ran * period:.1f} s)")
     for rate in stats.snapshot():
         times = np.array(stats.times[stats.periods.index(rate["period"])], dtype=float)
         if times.size:
@@ -212,7 +213,7 @@ def main(argv: list[str] | None = None) -> int:
     since = [a - b for a, b in zip(total, at_warmup or [0] * len(total))]
     print(f"overruns per rate (fastest first): {total} in all, {since} after the warm-up")
     if sum(since):
-        print(f"FAIL: {sum(since)} overruns after the warm-up")
+        print(f"FAIL: {counted(sum(since), 'overrun')} after the warm-up")
         ok = False
     print("PASS" if ok else "FAIL")
     return 0 if ok else 1

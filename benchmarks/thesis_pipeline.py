@@ -63,6 +63,7 @@ import yaml
 
 from servolink.runtime.api.block import Block, EndOfRun, Out
 from servolink.runtime.api.params import Param
+from servolink.runtime.api.text import counted
 from servolink.runtime.run.scheduler import Simulator
 from servolink.runtime.build.compiler import compile_file
 from servolink.runtime.api import registry
@@ -245,7 +246,8 @@ def servolink_run(frames, resolution, variant: str, log: bool = False):
     ticks = sim.run(steps=len(frames) + 1)  # the player ends the run after the last pair
     elapsed = time.perf_counter() - t0
     if ticks != len(frames):
-        raise RuntimeError(f"{variant}: ran {ticks} ticks for {len(frames)} frames")
+        raise RuntimeError(f"{variant}: ran {counted(ticks, 'tick')} for "
+                           f"{counted(len(frames), 'frame')}")
     if not log:
         return elapsed, None
     rec = sim.recorded()
@@ -399,8 +401,8 @@ def main(argv=None) -> int:
     sides = ["B", "A1", "A2"] + ([] if args.no_cv2mt else ["B-cv2mt"])
     table = {}
     for res in resolutions:
-        print(f"{res[0]}x{res[1]}: rendering {args.frames} stereo pairs ...", file=sys.stderr,
-              flush=True)
+        print(f"{res[0]}x{res[1]}: rendering {counted(args.frames, 'stereo pair')} ...",
+              file=sys.stderr, flush=True)
         frames, truth = render_frames(scene, res, args.frames)
 
         def run(side, log=False, res=res, frames=frames):
@@ -432,8 +434,9 @@ def main(argv=None) -> int:
 
     load_end, capacity_end = os.getloadavg(), parallel_capacity()
     print()
-    print(f"thesis pipeline, both cameras through the overlay; {args.frames} stereo pairs "
-          f"per resolution; medians of {args.repeats} interleaved runs")
+    print(f"thesis pipeline, both cameras through the overlay; "
+          f"{counted(args.frames, 'stereo pair')} per resolution; medians of "
+          f"{counted(args.repeats, 'interleaved run')}")
     print(f"python {sys.version.split()[0]}, numpy {np.__version__}, opencv {cv2.__version__}"
           f" (default threads {CV2_DEFAULT_THREADS}), {os.cpu_count()} cpus, load average "
           f"{load_start[0]:.1f} at start, {load_end[0]:.1f} at end; two threads of OpenCV "

@@ -62,6 +62,7 @@ from servolink.runtime.run.scheduler import Simulator  # noqa: E402
 from servolink.runtime.build.compiler import compile_file  # noqa: E402
 from servolink.runtime.run.pacing import PAUSED, Runner  # noqa: E402
 from servolink.runtime.tuning.server import TuningServer  # noqa: E402
+from servolink.runtime.api.text import counted  # noqa: E402
 
 RESOLUTION = (640, 480)
 THROUGHPUT_GOAL = 0.95
@@ -259,8 +260,8 @@ def main(argv=None) -> int:
     Client.scope_rate = args.scope_rate
 
     print(f"python {sys.version.split()[0]}, {os.cpu_count()} CPUs; "
-          f"{RESOLUTION[0]}x{RESOLUTION[1]}, {args.ticks} ticks over {args.frames} rendered "
-          f"frames x {args.repeats} repeats")
+          f"{RESOLUTION[0]}x{RESOLUTION[1]}, {counted(args.ticks, 'tick')} over "
+          f"{counted(args.frames, 'rendered frame')} x {counted(args.repeats, 'repeat')}")
     rendered, _truth = tp.render_frames(tp.thesis_scene(), RESOLUTION, args.frames)
     frames = Looped(rendered, args.ticks)
     bare_run(Looped(rendered, 20))  # warm-up

@@ -30,6 +30,7 @@ from typing import Any
 import cv2
 from servolink.runtime.api.block import Block, EndOfRun
 from servolink.runtime.api.params import Param
+from servolink.runtime.api.text import counted
 
 from . import _common as c
 
@@ -502,11 +503,13 @@ class CameraBlock(Block):
         if getattr(self, "_group", None) is None:
             return
         s = self.stats()
-        text = (f"{s['frames']} frames captured, {s['ticks']} ticks, {s['skipped']} "
-                f"frames skipped (the graph was slower), {s['stale_ticks']} stale ticks")
+        text = (f"{counted(s['frames'], 'frame')} captured, {counted(s['ticks'], 'tick')}, "
+                f"{counted(s['skipped'], 'frame')} skipped (the graph was slower), "
+                f"{counted(s['stale_ticks'], 'stale tick')}")
         if s["losses"]:
-            text += (f"; lost {s['losses']} time(s), reconnected {s['reconnects']} "
-                     f"time(s) in {s['reconnect_attempts']} attempt(s); last fault: "
+            text += (f"; lost {counted(s['losses'], 'time')}, reconnected "
+                     f"{counted(s['reconnects'], 'time')} in "
+                     f"{counted(s['reconnect_attempts'], 'attempt')}; last fault: "
                      f"{s['last_error']}")
         c.notice(self, text)
         self.close_group()

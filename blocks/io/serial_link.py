@@ -26,6 +26,7 @@ from typing import Any
 import serial
 from servolink.runtime.api.block import Block
 from servolink.runtime.api.params import Param
+from servolink.runtime.api.text import counted
 
 try:  # termios.error (from tcdrain, tcsetattr on a vanished tty) is not an OSError
     from termios import error as _TermiosError
@@ -375,6 +376,6 @@ class SerialBlock(Block):
         link.close()
         s = self._last_stats = link.stats()
         if s["faults"]:
-            self.warn(f"serial port '{self.port}': {s['faults']} faults, {s['reconnects']} "
-                      f"reconnections, down {s['down_s']:.1f} s, {s['dropped']} commands "
-                      "dropped")
+            self.warn(f"serial port '{self.port}': {counted(s['faults'], 'fault')}, "
+                      f"{counted(s['reconnects'], 'reconnection')}, down {s['down_s']:.1f} s, "
+                      f"{counted(s['dropped'], 'command')} dropped")

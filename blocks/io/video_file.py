@@ -4,6 +4,7 @@ import cv2
 import numpy as np
 from servolink.runtime.api.block import Block, EndOfRun, Out
 from servolink.runtime.api.params import Param
+from servolink.runtime.api.text import counted
 
 from . import _common as c
 
@@ -139,9 +140,9 @@ class VideoFile(Block):
         self._close()
         self._ended_one = False
         count, fps = self._info[0]
-        counts = " and ".join(str(n) for n, _ in self._info) if len(self._info) > 1 \
-            else str(count)
-        text = f"{counts} frames of {c.shape_text(self._shape[:2])} per camera"
+        counts = " and ".join(str(n) for n, _ in self._info) + " frames" \
+            if len(self._info) > 1 else counted(count, "frame")
+        text = f"{counts} of {c.shape_text(self._shape[:2])} per camera"
         if fps > 0:
             text += f" at {fps:g} fps"
             if self.Ts > 0 and abs(fps * self.Ts - 1) > 0.01:
@@ -150,7 +151,7 @@ class VideoFile(Block):
                          "real time")
         c.notice(self, text)
         if len(self._info) == 2 and self._info[0][0] != self._info[1][0]:
-            c.warn(self, f"the two videos have {counts} frames; the run ends with the "
+            c.warn(self, f"the two videos have {counts}; the run ends with the "
                          "shorter" + (" (at_end: loop rewinds both then)"
                                       if self.at_end == "loop" else ""))
 

@@ -5,6 +5,7 @@ import cv2
 import numpy as np
 from servolink.runtime.api.block import Block, In
 from servolink.runtime.api.params import Param
+from servolink.runtime.api.text import counted
 
 from . import _common as c
 from .background import BackgroundWriter
@@ -175,7 +176,7 @@ class VideoWriter(Block):
         elif image.shape[:2] != self._size:
             raise self.error(f"frame size changed from {c.shape_text(self._size)} to "
                              f"{c.shape_text(image.shape[:2])} at t = {self.time:g} s, after "
-                             f"{self._frames} frames", param="file",
+                             f"{counted(self._frames, 'frame')}", param="file",
                              hint="a video has one frame size: resize before the writer, or "
                                   "write images with ImageWriter")
         if self._pad != (0, 0):
@@ -204,5 +205,5 @@ class VideoWriter(Block):
         frames = getattr(self, "_frames", 0) if getattr(self, "_writer", None) else 0
         final = self._close()
         if final is not None:
-            c.notice(self, f"wrote {frames} frames ({self._fourcc}, {self._fps:g} fps) to "
-                           f"{final}")
+            c.notice(self, f"wrote {counted(frames, 'frame')} ({self._fourcc}, "
+                           f"{self._fps:g} fps) to {final}")

@@ -13,6 +13,7 @@ import sys
 from typing import Any
 
 from ..api.errors import GraphError
+from ..api.text import counted
 
 EXIT_USER_ERROR = 2
 EXIT_RUN_ERROR = 1
@@ -128,9 +129,9 @@ def cmd_run(args: argparse.Namespace) -> int:
             if stats is not None:
                 recorded.update(stats.recorded(sim.clock.time_of))
             write_log(args.log, recorded)
-            print(f"logged {len(recorded)} signals to {args.log}", file=sys.stderr)
+            print(f"logged {counted(len(recorded), 'signal')} to {args.log}", file=sys.stderr)
     end = sim.clock.time_of(max(ran - 1, 0))
-    print(f"{model.name}: ran {ran} ticks of {float(model.base_period):g} s "
+    print(f"{model.name}: ran {counted(ran, 'tick')} of {float(model.base_period):g} s "
           f"(t = 0 .. {end:g} s)", file=sys.stderr)
     return 0
 
@@ -208,8 +209,8 @@ def _finish_recording(session: Any, sim: Any, model: Any) -> None:
     write_log(os.path.join(session.folder, SIGNALS),
               {k: v for k, v in sim.recorded().items() if k in keep})
     session.finish(model.base_period, sim.next_tick)
-    print(f"recorded {sim.next_tick} ticks of {', '.join(session.taps)} and {len(keep)} "
-          f"signals to {session.folder}", file=sys.stderr)
+    print(f"recorded {counted(sim.next_tick, 'tick')} of {', '.join(session.taps)} and "
+          f"{counted(len(keep), 'signal')} to {session.folder}", file=sys.stderr)
 
 
 def _run_tuned(sim: Any, tune: tuple[str, int], token: str | None, steps: int | None,

@@ -4,18 +4,23 @@ from __future__ import annotations
 
 from ..build.model import Model
 from ..api.sampletime import CONSTANT
+from ..api.text import counted
 
 
 def describe(model: Model) -> str:
-    lines = [f"{model.name}: {len(model.blocks)} blocks, base tick "
-             f"{float(model.base_period):g} s, {len(model.tasks)} rate(s)", "", "rates:"]
+    lines = [f"{model.name}: {counted(len(model.blocks), 'block')}, base tick "
+             f"{float(model.base_period):g} s, {counted(len(model.tasks), 'rate')}", "",
+             "rates:"]
     for i, task in enumerate(model.tasks):
         count = sum(1 for cb in model.blocks if cb.output_task == task)
-        lines.append(f"  task {i}: {model.rate_of_task(task):<14} every {task.period} ticks"
-                     + (f", offset {task.offset}" if task.offset else "") + f"  ({count} blocks)")
+        lines.append(f"  task {i}: {model.rate_of_task(task):<14} every "
+                     f"{counted(task.period, 'tick')}"
+                     + (f", offset {task.offset}" if task.offset else "")
+                     + f"  ({counted(count, 'block')})")
     constant = [cb for cb in model.blocks if cb.rate == CONSTANT]
     if constant:
-        lines.append(f"  constant: {len(constant)} blocks (computed at start and after tuning)")
+        lines.append(f"  constant: {counted(len(constant), 'block')} (computed at start and "
+                     "after tuning)")
     lines += ["", "execution order:"]
     width = max(len(cb.path) for cb in model.blocks)
     for n, cb in enumerate(model.blocks):

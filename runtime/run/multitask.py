@@ -58,6 +58,7 @@ from typing import Any
 
 from ..api.block import EndOfRun
 from ..api.errors import GraphError
+from ..api.text import counted
 from ..build.model import CompiledBlock, Model
 from ..api.sampletime import TickRate, hit_subset
 from .scheduler import Clock, RunError, Simulator
@@ -76,7 +77,8 @@ class _Task:
         self.released = -1  # the last instance (tick) released
         self.done = -1  # the last instance finished
         self.thread = threading.Thread(target=self._loop, daemon=True,
-                                       name=f"servolink task {index} ({rate.period} ticks)")
+                                       name=f"servolink task {index} "
+                                            f"({counted(rate.period, 'tick')})")
 
     @property
     def busy(self) -> bool:

@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from ..api.block import Block
+from ..api.text import counted
 from .scheduler import Simulator
 
 IDLE, RUNNING, PAUSED, STOPPED = "idle", "running", "paused", "stopped"
@@ -123,12 +124,13 @@ class TickStats:
 
     def summary(self) -> str:
         """Tick time median / p99 and overruns per rate, lateness: the end-of-run report."""
-        lines = [f"real time: {self.ticks} ticks, {self.skipped} releases skipped"]
+        lines = [f"real time: {counted(self.ticks, 'tick')}, "
+                 f"{counted(self.skipped, 'release')} skipped"]
         for rate in self.snapshot():
             timing = ("no ticks" if rate["median_ms"] is None else
                       f"tick median {rate['median_ms']:.3f} ms, p99 {rate['p99_ms']:.3f} ms")
             lines.append(f"  rate {rate['period']:g} s: {timing}, "
-                         f"{rate['overruns']} overruns")
+                         f"{counted(rate['overruns'], 'overrun')}")
         with self._lock:
             late = np.array(self.lateness, dtype=float)
         if late.size:

@@ -133,7 +133,7 @@ def test_camera_dropping_out_holds_ticks_goes_stale_and_is_reported(tmp_path, ca
     assert s["losses"] == 1 and s["stale_ticks"] >= 4 and not s["connected"]
     err = capsys.readouterr().err
     assert "camera lost" in err and "holding the last frame" in err
-    assert "lost 1 time(s)" in err and "stale ticks" in err
+    assert "lost 1 time, reconnected 0 times in 0 attempts" in err and "stale ticks" in err
 
 
 def test_on_lost_stop_ends_the_run_after_the_last_frame(tmp_path):
