@@ -67,30 +67,6 @@ def _graph(folder: Path, with_controller: bool) -> str:
     return str(path)
 
 
-def ensure_quantizer_emitter() -> str:
-    from servolink.codegen.emitters import EMITTERS
-    if "Quantizer" in EMITTERS:
-        return ""
-    from servolink.codegen.emitter import Emitter
-
-    class QuantizerEmitter(Emitter):
-        """y = q * round(u / q) (half_away: C round; half_even: nearbyint)."""
-
-        block_type = "Quantizer"
-
-        def parameters(self):
-            return [self.param("interval")]
-
-        def output(self, ins, outs):
-            fn = "round" if self.block.rounding == "half_away" else "nearbyint"
-            q = self.P("interval")
-            return [f"{outs[0][j]} = {q} * {fn}({ins[0][j]} / {q});"
-                    for j in range(outs[0].width)]
-
-    EMITTERS["Quantizer"] = QuantizerEmitter
-    return "(local Quantizer emitter: codegen/emitters has none yet)"
-
-
 TIMING_MAIN = r"""
 #define _POSIX_C_SOURCE 199309L
 #include <stdio.h>
@@ -140,7 +116,6 @@ def main(argv=None) -> int:
     from servolink.runtime.run.scheduler import Simulator
     from servolink.runtime.build.compiler import compile_file
 
-    note = ensure_quantizer_emitter()
     work = Path(tempfile.mkdtemp(prefix="servolink-bench-"))
     g_with, g_src = _graph(work, True), _graph(work, False)
 
@@ -259,7 +234,7 @@ def main(argv=None) -> int:
 
     print()
     print(f"pan_controller, one step = one camera frame ({FRAME} s); err_px = {AMP_PX} "
-          f"sin({W} t); medians of {args.repeats} runs {note}")
+          f"sin({W} t); medians of {args.repeats} runs")
     print(f"python {sys.version.split()[0]}, {sys.platform}, cc {build.compiler()}")
     head = f"{'variant':<30} {'steps':>9} {'us/step':>10} {'python/this':>12}  notes"
     print(head)

@@ -1,4 +1,4 @@
-"""The C emitter API: one Emitter class per exportable block type, keyed by type name.
+"""The C emitter API: one Emitter class per exportable block type.
 
 An emitter mirrors its Python block operation for operation, in the same order, so the
 generated C computes bit-identical doubles (the build uses -ffp-contract=off, no
@@ -7,19 +7,23 @@ writes C for the start, derive, output and update phases. Names it uses come fro
 context, so several instances of a block, and several model instances, never collide.
 
     class GainEmitter(Emitter):
-        block_type = "Gain"
-
         def parameters(self):
             return [self.param("k")]
 
         def output(self, ins, outs):
-            return [f"{outs[0]} = {self.P('k')} * {ins[0]};"]
+            return [f"{outs[0]} = {self.param_ref('k')} * {ins[0]};"]
+
+A block finds its emitter by convention (blocks/discrete/gain.py: Gain has
+codegen/emitters/gain.py: GainEmitter) or names it in its class (`emitter =
+"mypackage.c_code:GainEmitter"`); a block without one is not exportable.
 """
 from __future__ import annotations
 
 import math
+import functools
+import importlib
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 
@@ -36,6 +40,9 @@ class CParam:
     tunable: bool  # FMI tunable; otherwise fixed (settable before initialization only)
     units: str = ""
     doc: str = ""
+    min: float | None = None  # the declared bounds in force (FMU min/max; setters check)
+    max: float | None = None
+    strict_min: bool = False
 
     @property
     def size(self) -> int:
@@ -62,10 +69,36 @@ def c_double(value: float) -> str:
     return text if any(c in text for c in ".en") else text + ".0"
 
 
-class Emitter:
-    """Base class. Subclasses set `block_type` and override what their block needs."""
+CONVENTION_PACKAGE = "servolink.codegen.emitters"
 
-    block_type: ClassVar[str] = ""
+
+@functools.cache
+def emitter_for(block_cls: type) -> type[Emitter] | None:
+    """The C emitter class of a block class, or None when it has none (not exportable).
+
+    `block_cls.emitter` ("module:Class") names it; otherwise, for a block defined in a
+    module `m`, the class `<TypeName>Emitter` of CONVENTION_PACKAGE.m, if there is one."""
+    declared = getattr(block_cls, "emitter", "")
+    if declared:
+        module_name, _, class_name = declared.partition(":")
+        found = getattr(importlib.import_module(module_name), class_name, None)
+        if not (isinstance(found, type) and issubclass(found, Emitter)):
+            raise TypeError(f"{block_cls.__qualname__}.emitter = {declared!r} is not an "
+                            "Emitter class")
+        return found
+    module_name = f"{CONVENTION_PACKAGE}.{block_cls.__module__.rpartition('.')[2]}"
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        if exc.name != module_name:
+            raise
+        return None
+    found = getattr(module, f"{block_cls.type_name}Emitter", None)
+    return found if isinstance(found, type) and issubclass(found, Emitter) else None
+
+
+class Emitter:
+    """Base class: override what the block needs (parameters, states, the phases)."""
 
     def __init__(self, ctx: Any, cb: Any):
         self.ctx = ctx
@@ -74,12 +107,12 @@ class Emitter:
         self.prefix = ctx.c_prefix(cb.path)
 
     # -- names --------------------------------------------------------------------------
-    def P(self, name: str, index: int | None = None) -> str:
+    def param_ref(self, name: str, index: int | None = None) -> str:
         """The C lvalue of parameter `name` (its current, possibly tuned, value)."""
         ref = f"m->P.{self.prefix}{name}"
         return ref if index is None else f"{ref}[{index}]"
 
-    def S(self, name: str, index: int | None = None) -> str:
+    def var_ref(self, name: str, index: int | None = None) -> str:
         """The C lvalue of state or work variable `name`."""
         ref = f"m->DW.{self.prefix}{name}"
         return ref if index is None else f"{ref}[{index}]"
@@ -88,8 +121,9 @@ class Emitter:
         """Declare Python parameter `name` as a C parameter with its current value."""
         decl = self.block.params[name]
         value = getattr(self.block, name)
-        if isinstance(value, np.ndarray):
-            value = [float(v) for v in value.ravel()]
+        lo, hi = decl.bounds(self.block)
+        if isinstance(value, (np.ndarray, list, tuple)):
+            value = [float(v) for v in np.ravel(value)]
             if len(value) == 1:  # a one-element array is a scalar parameter (size 1)
                 value = value[0]
         elif isinstance(value, bool):
@@ -99,13 +133,18 @@ class Emitter:
         relative = self.ctx.relative(self.cb.path)
         return CParam(name=f"{relative}.{name}", c_name=f"{self.prefix}{name}", value=value,
                       tunable=decl.tunable if tunable is None else tunable,
-                      units=decl.units, doc=decl.doc)
+                      units=decl.units, doc=decl.doc, min=lo, max=hi,
+                      strict_min=decl.strict_min)
+
+    def tunable_params(self) -> list[CParam]:
+        """Every tunable parameter of the block, in declaration order."""
+        return [self.param(name) for name, decl in self.block.params.items() if decl.tunable]
 
     def var(self, name: str, ctype: str = "double", size: int = 1) -> CVar:
         return CVar(f"{self.prefix}{name}", ctype, size)
 
     def unsupported(self, param: str, value: Any, accepted: str) -> GraphError:
-        return GraphError(f"cannot export {self.block_type} with {param} = {value!r}",
+        return GraphError(f"cannot export {self.block.type_name} with {param} = {value!r}",
                           path=self.cb.path, hint=f"exportable: {accepted}")
 
     # -- declarations ---------------------------------------------------------------------

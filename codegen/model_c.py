@@ -14,14 +14,16 @@ modelDescription.xml, so value references cannot disagree.
 from __future__ import annotations
 
 import hashlib
+import math
 import re
 from dataclasses import dataclass, field
 from typing import Any
 
 from servolink.runtime.api.errors import GraphError
 
-from .emitter import CParam, Emitter, c_double
-from .emitters import EMITTERS
+from servolink.runtime.api import registry
+
+from .emitter import CParam, Emitter, c_double, emitter_for
 from .extract import Subsystem
 
 IDENT = re.compile(r"[^A-Za-z0-9_]")
@@ -52,6 +54,8 @@ class Variable:
     fields: list[str]  # C lvalues relative to `m->` (a workspace value sets several)
     description: str = ""
     units: str = ""
+    min: float | None = None  # the declared bounds (finite ones; FMI has no open bounds)
+    max: float | None = None
 
 
 @dataclass
@@ -77,14 +81,19 @@ class Context:
         return IDENT.sub("_", self.relative(path)) + "_"
 
 
+def exportable_types() -> list[str]:
+    """The registered block types that have a C emitter."""
+    return [name for name, cls in registry.all_blocks().items() if emitter_for(cls)]
+
+
 def _emitters(sub: Subsystem, ctx: Context) -> list[Emitter]:
     found = []
     for cb in sub.blocks:
-        cls = EMITTERS.get(cb.block.type_name)
+        cls = emitter_for(type(cb.block))
         if cls is None:
             raise GraphError(f"{cb.block.type_name} has no C emitter, so '{sub.name}' cannot "
                              "be exported", path=cb.path,
-                             hint="exportable block types: " + ", ".join(sorted(EMITTERS)))
+                             hint="exportable block types: " + ", ".join(exportable_types()))
         found.append(cls(ctx, cb))
     return found
 
@@ -253,12 +262,18 @@ def _guarded(code: list[str], flag: str | None) -> list[str]:
     return [f"        if ({flag}) {{"] + [f"            {line}" for line in code] + ["        }"]
 
 
+def _bounds(params: list[CParam]) -> tuple[float | None, float | None]:
+    """The declared finite bounds that hold for every one of `params` (the tightest)."""
+    lows = [p.min for p in params if p.min is not None and math.isfinite(p.min)]
+    highs = [p.max for p in params if p.max is not None and math.isfinite(p.max)]
+    return (max(lows) if lows else None), (min(highs) if highs else None)
+
+
 def _variables(sub: Subsystem, params: list[tuple[Emitter, CParam]]) -> list[Variable]:
     """Parameters (a workspace value used whole by block parameters stands for them),
     then inputs, then outputs; value references in that order."""
     variables: list[Variable] = []
     covered: set[str] = set()
-    by_block_param = {(em.cb.path, p.name.rsplit(".", 1)[1]): (em, p) for em, p in params}
     for ws_name, entry in sub.workspace.items():
         dependents = []
         whole = True
@@ -272,12 +287,14 @@ def _variables(sub: Subsystem, params: list[tuple[Emitter, CParam]]) -> list[Var
         if not dependents or not whole or any(d.size > 1 for d in dependents):
             continue
         tunable = all(d.tunable for d in dependents)
+        units = {d.units for d in dependents}
         variables.append(Variable(ws_name, 0, "parameter", "tunable" if tunable else "fixed",
                                   float(dependents[0].value), [f"P.{d.c_name}" for d in
                                                                dependents],
-                                  f"workspace parameter of {sub.name}"))
+                                  f"workspace parameter of {sub.name}",
+                                  units.pop() if len(units) == 1 else "",
+                                  *_bounds(dependents)))
         covered.update(d.c_name for d in dependents)
-    del by_block_param
     for _, p in params:
         if p.c_name in covered:
             continue
@@ -285,11 +302,12 @@ def _variables(sub: Subsystem, params: list[tuple[Emitter, CParam]]) -> list[Var
             for j, v in enumerate(p.value):
                 variables.append(Variable(f"{p.name}[{j + 1}]", 0, "parameter",
                                           "tunable" if p.tunable else "fixed", float(v),
-                                          [f"P.{p.c_name}[{j}]"], p.doc, p.units))
+                                          [f"P.{p.c_name}[{j}]"], p.doc, p.units,
+                                          *_bounds([p])))
         else:
             variables.append(Variable(p.name, 0, "parameter",
                                       "tunable" if p.tunable else "fixed", float(p.value),
-                                      [f"P.{p.c_name}"], p.doc, p.units))
+                                      [f"P.{p.c_name}"], p.doc, p.units, *_bounds([p])))
     for port in sub.inputs:
         for j in range(port.width):
             label = port.name if port.width == 1 else f"{port.name}[{j + 1}]"

@@ -4,7 +4,6 @@ from ..emitter import Emitter
 class ConstantEmitter(Emitter):
     """y = value (scalar or vector)."""
 
-    block_type = "Constant"
 
     def parameters(self):
         return [self.param("value")]
@@ -15,5 +14,5 @@ class ConstantEmitter(Emitter):
     def output(self, ins, outs):
         y = outs[0]
         if y.width == 1:
-            return [f"{y} = {self.P('value')};"]
-        return [f"{y[j]} = {self.P('value', j)};" for j in range(y.width)]
+            return [f"{y} = {self.param_ref('value')};"]
+        return [f"{y[j]} = {self.param_ref('value', j)};" for j in range(y.width)]

@@ -25,7 +25,6 @@ class CounterEmitter(Emitter):
     hit_value are tunable, initial fixed, the limit input read every tick when
     connected."""
 
-    block_type = "Counter"
 
     def parameters(self):
         params = [self.param("initial"), self.param("hit_value")]
@@ -44,8 +43,8 @@ class CounterEmitter(Emitter):
                 self.var("prev_event")]
 
     def start(self):
-        return [f"{self.S('s')} = {self.P('initial')};", f"{self.S('wrapped')} = 0.0;",
-                f"{self.S('prev_reset')} = 0.0;", f"{self.S('prev_event')} = 0.0;"]
+        return [f"{self.var_ref('s')} = {self.param_ref('initial')};", f"{self.var_ref('wrapped')} = 0.0;",
+                f"{self.var_ref('prev_reset')} = 0.0;", f"{self.var_ref('prev_event')} = 0.0;"]
 
     # -- L, R, E of this tick, as locals -------------------------------------------------
     def _events(self, ins):
@@ -56,16 +55,16 @@ class CounterEmitter(Emitter):
         elif b.mode == "free_running":
             L = c_double(float(2**b.bits - 1))
         else:
-            L = self.P("limit")
-        R = "0" if reset is None else _event(b.reset_on, self.S("prev_reset"), reset)
+            L = self.param_ref("limit")
+        R = "0" if reset is None else _event(b.reset_on, self.var_ref("prev_reset"), reset)
         E = "1" if b.count_on == "free_running" else \
-            _event(b.count_on, self.S("prev_event"), event)
+            _event(b.count_on, self.var_ref("prev_event"), event)
         return [f"const double L = {L};", f"const int R = {R};", f"const int E = {E};",
                 "(void)L; (void)R; (void)E;"]
 
     def _present(self):
         """Lines setting locals c and w (the present count and wrap flag)."""
-        b, s, wr, init = self.block, self.S("s"), self.S("wrapped"), self.P("initial")
+        b, s, wr, init = self.block, self.var_ref("s"), self.var_ref("wrapped"), self.param_ref("initial")
         if b.variant == "state":
             return [f"double c = {s}; double w = {wr};"]
         if b.variant == "reset_feedthrough":
@@ -82,11 +81,11 @@ class CounterEmitter(Emitter):
         count, wrap, hit = outs
         body = self._events(ins) + self._present()
         body += [f"{count} = c;", f"{wrap} = w;",
-                 f"{hit} = (c == {self.P('hit_value')}) ? 1.0 : 0.0;"]
+                 f"{hit} = (c == {self.param_ref('hit_value')}) ? 1.0 : 0.0;"]
         return ["{"] + [f"    {line}" for line in body] + ["}"]
 
     def update(self, ins, outs):
-        b, s, wr, init = self.block, self.S("s"), self.S("wrapped"), self.P("initial")
+        b, s, wr, init = self.block, self.var_ref("s"), self.var_ref("wrapped"), self.param_ref("initial")
         inc = (f"{{ double x = {{X}} + 1.0; if (x > L) {{ {s} = 0.0; {wr} = 1.0; }} "
                f"else {{ {s} = x; {wr} = 0.0; }} }}")
         body = self._events(ins)
@@ -103,7 +102,7 @@ class CounterEmitter(Emitter):
                          f"else {{ {s} = c; {wr} = 0.0; }}"]
         _, reset, event = ins
         if reset is not None:
-            body.append(f"{self.S('prev_reset')} = {reset};")
+            body.append(f"{self.var_ref('prev_reset')} = {reset};")
         if event is not None:
-            body.append(f"{self.S('prev_event')} = {event};")
+            body.append(f"{self.var_ref('prev_event')} = {event};")
         return ["{"] + [f"    {line}" for line in body] + ["}"]

@@ -7,7 +7,6 @@ class DemuxEmitter(Emitter):
     """y_i = u[i - 1]; the input width must equal count (checked at generation, as the
     Python block checks it at run time)."""
 
-    block_type = "Demux"
 
     def out_widths(self, in_widths):
         count = self.block.count

@@ -8,7 +8,6 @@ class DiscreteIntegratorEmitter(Emitter):
     tuning too); y of the output phase and the reset flag are work states. Scalar
     signals clip as Python's min(max()), vectors as numpy.clip."""
 
-    block_type = "DiscreteIntegrator"
 
     def parameters(self):
         return [self.param("K"), self.param("upper_limit"), self.param("lower_limit"),
@@ -25,13 +24,13 @@ class DiscreteIntegratorEmitter(Emitter):
         return [self.width]
 
     def _v(self, name, j):
-        return self.S(name, j) if self.width > 1 else self.S(name)
+        return self.var_ref(name, j) if self.width > 1 else self.var_ref(name)
 
     def _init(self, j):
-        return self.P("initial", j) if self.param("initial").size > 1 else self.P("initial")
+        return self.param_ref("initial", j) if self.param("initial").size > 1 else self.param_ref("initial")
 
     def _clip(self, x):
-        lo, hi = self.P("lower_limit"), self.P("upper_limit")
+        lo, hi = self.param_ref("lower_limit"), self.param_ref("upper_limit")
         return py_min_max(x, lo, hi) if self.width == 1 else np_clip(x, lo, hi)
 
     def states(self):
@@ -44,15 +43,15 @@ class DiscreteIntegratorEmitter(Emitter):
         for j in range(self.width):
             x0 = self._clip(self._init(j))
             lines += [f"{self._v('x', j)} = {x0};", f"{self._v('y', j)} = {x0};"]
-        return lines + [f"{self.S('rst')} = 0.0;"]
+        return lines + [f"{self.var_ref('rst')} = 0.0;"]
 
     def derive(self):
-        kt = f"({self.P('K')} * {c_double(float(self.block.Ts))})"
+        kt = f"({self.param_ref('K')} * {c_double(float(self.block.Ts))})"
         c1, c2 = {"forward_euler": ("0.0", kt), "backward_euler": (kt, "0.0"),
                   "trapezoidal": (f"{kt} / 2", f"{kt} / 2")}[self.block.method]
-        lines = [f"{self.S('c1')} = {c1};", f"{self.S('c2')} = {c2};",
-                 f"{self.S('limited')} = ({self.P('lower_limit')} > -INFINITY || "
-                 f"{self.P('upper_limit')} < INFINITY) ? 1.0 : 0.0;"]
+        lines = [f"{self.var_ref('c1')} = {c1};", f"{self.var_ref('c2')} = {c2};",
+                 f"{self.var_ref('limited')} = ({self.param_ref('lower_limit')} > -INFINITY || "
+                 f"{self.param_ref('upper_limit')} < INFINITY) ? 1.0 : 0.0;"]
         lines += [f"{self._v('x0', j)} = {self._clip(self._init(j))};"
                   for j in range(self.width)]
         return lines
@@ -63,15 +62,15 @@ class DiscreteIntegratorEmitter(Emitter):
         fe = self.block.method == "forward_euler"
         body = []
         if reset is not None:
-            body += [f"if ({reset} != 0.0) {{", f"    {self.S('rst')} = 1.0;"]
+            body += [f"if ({reset} != 0.0) {{", f"    {self.var_ref('rst')} = 1.0;"]
             body += [f"    {y[j]} = {self._v('x0', j)};" for j in range(y.width)]
             body += ["} else {"]
-        inner = [f"{self.S('rst')} = 0.0;"]
+        inner = [f"{self.var_ref('rst')} = 0.0;"]
         for j in range(y.width):
             x = self._v("x", j)
-            expr = x if fe else f"{x} + {self.S('c1')} * {u[j]}"
+            expr = x if fe else f"{x} + {self.var_ref('c1')} * {u[j]}"
             inner += [f"{{ double t = {expr};",
-                      f"  if ({self.S('limited')} != 0.0) t = {self._clip('t')};",
+                      f"  if ({self.var_ref('limited')} != 0.0) t = {self._clip('t')};",
                       f"  {self._v('y', j)} = t; {y[j]} = t; }}"]
         body += [f"    {x}" for x in inner] if reset is not None else inner
         if reset is not None:
@@ -81,15 +80,15 @@ class DiscreteIntegratorEmitter(Emitter):
     def update(self, ins, outs):
         u = ins[0]
         m = self.block.method
-        lines = [f"if ({self.S('rst')} != 0.0) {{"]
+        lines = [f"if ({self.var_ref('rst')} != 0.0) {{"]
         lines += [f"    {self._v('x', j)} = {self._v('x0', j)};" for j in range(self.width)]
         lines.append("} else {")
         for j in range(self.width):
             if m == "backward_euler":
                 lines.append(f"    {self._v('x', j)} = {self._v('y', j)};")
             else:
-                lines += [f"    {{ double t = {self._v('y', j)} + {self.S('c2')} * {u[j]};",
-                          f"      if ({self.S('limited')} != 0.0) t = {self._clip('t')};",
+                lines += [f"    {{ double t = {self._v('y', j)} + {self.var_ref('c2')} * {u[j]};",
+                          f"      if ({self.var_ref('limited')} != 0.0) t = {self._clip('t')};",
                           f"      {self._v('x', j)} = t; }}"]
         lines.append("}")
         return lines

@@ -13,13 +13,10 @@ class DiscretePIDEmitter(Emitter):
     integrator input v, the derivative term d and the reset hit of the output phase
     are work states read by the update phase."""
 
-    block_type = "DiscretePID"
-
-    TUNABLE = ("P", "I", "D", "N", "upper_limit", "lower_limit", "Kb", "Kt")
 
     def parameters(self):
-        return [self.param(n) for n in self.TUNABLE] + \
-            [self.param("initial_integrator"), self.param("initial_filter")]
+        return self.tunable_params() + [self.param("initial_integrator"),
+                                        self.param("initial_filter")]
 
     def out_widths(self, in_widths):
         for name, w in zip(("e", "reset", "track"), in_widths):
@@ -32,28 +29,28 @@ class DiscretePIDEmitter(Emitter):
                                       "kNe", "kNx", "ke", "kb", "kt", "sgn")]
 
     def start(self):
-        return [f"{self.S('xI')} = {self.P('initial_integrator')};",
-                f"{self.S('xF')} = {self.P('initial_filter')};",
-                f"{self.S('reset_prev')} = 0.0;", f"{self.S('v')} = 0.0;",
-                f"{self.S('d')} = 0.0;", f"{self.S('hit')} = 0.0;"]
+        return [f"{self.var_ref('xI')} = {self.param_ref('initial_integrator')};",
+                f"{self.var_ref('xF')} = {self.param_ref('initial_filter')};",
+                f"{self.var_ref('reset_prev')} = 0.0;", f"{self.var_ref('v')} = 0.0;",
+                f"{self.var_ref('d')} = 0.0;", f"{self.var_ref('hit')} = 0.0;"]
 
     def derive(self):
         b = self.block
         Ts = float(b.Ts)
-        P, N, D, Ki = self.P("P"), self.P("N"), self.P("D"), self.P("I")
+        P, N, D, Ki = self.param_ref("P"), self.param_ref("N"), self.param_ref("D"), self.param_ref("I")
         cI = {"forward_euler": 0.0, "backward_euler": Ts,
               "trapezoidal": Ts / 2}[b.integrator_method]
         g = {"forward_euler": "1.0",
              "backward_euler": f"(1.0 / (1.0 + {N} * {_c(Ts)}))",
              "trapezoidal": f"(1.0 / (1.0 + {N} * {_c(Ts)} / 2))"}[b.filter_method]
         ideal = b.form == "ideal"
-        lines = [f"{self.S('kNe')} = {g} * {N} * {D};", f"{self.S('kNx')} = {g} * {N};",
-                 f"{self.S('ke')} = {'1.0' if ideal else P} + {_c(cI)} * {Ki};"]
+        lines = [f"{self.var_ref('kNe')} = {g} * {N} * {D};", f"{self.var_ref('kNx')} = {g} * {N};",
+                 f"{self.var_ref('ke')} = {'1.0' if ideal else P} + {_c(cI)} * {Ki};"]
         scale = f"({P} != 0.0 ? 1.0 / {P} : 0.0)" if ideal else "1.0"
-        lines.append(f"{self.S('kb')} = {self.P('Kb')} * {scale};")
-        lines.append(f"{self.S('kt')} = " +
-                     (f"{self.P('Kt')} * {scale};" if b.tracking else "0.0;"))
-        lines.append(f"{self.S('sgn')} = {P if ideal else '1.0'};")
+        lines.append(f"{self.var_ref('kb')} = {self.param_ref('Kb')} * {scale};")
+        lines.append(f"{self.var_ref('kt')} = " +
+                     (f"{self.param_ref('Kt')} * {scale};" if b.tracking else "0.0;"))
+        lines.append(f"{self.var_ref('sgn')} = {P if ideal else '1.0'};")
         return lines
 
     def output(self, ins, outs):
@@ -61,7 +58,7 @@ class DiscretePIDEmitter(Emitter):
         e, reset, track = ins
         reset = "0.0" if reset is None else str(reset)
         track = "0.0" if track is None else str(track)
-        S, P = self.S, self.P
+        S, P = self.var_ref, self.param_ref  # short names: the C below reads like the maths
         body = [f"double xI = {S('xI')};", f"double xF = {S('xF')};"]
         mode = b.reset_on
         if mode != "none":
@@ -100,7 +97,7 @@ class DiscretePIDEmitter(Emitter):
     def update(self, ins, outs):
         b = self.block
         Ts = _c(float(b.Ts))
-        S, P = self.S, self.P
+        S, P = self.var_ref, self.param_ref  # short names: the C below reads like the maths
         lines = []
         if b.reset_on != "none":
             reset = ins[1]

@@ -6,7 +6,6 @@ class DiscreteTransferFunctionEmitter(Emitter):
     coefficients b = pad(num)/den[0], a = den/den[0] are derived (num and den are tunable
     with their lengths fixed); the output y is a work state for the update."""
 
-    block_type = "DiscreteTransferFunction"
 
     def parameters(self):
         return [self.param("num"), self.param("den")]
@@ -21,7 +20,7 @@ class DiscreteTransferFunctionEmitter(Emitter):
         return len(self.block.den) - 1
 
     def _coef(self, name, j):
-        return self.P(name, j) if self.param(name).size > 1 else self.P(name)
+        return self.param_ref(name, j) if self.param(name).size > 1 else self.param_ref(name)
 
     def states(self):
         n = self._n
@@ -29,16 +28,16 @@ class DiscreteTransferFunctionEmitter(Emitter):
         return out + ([self.var("z", size=n)] if n else [])
 
     def _z(self, i):
-        return self.S("z", i) if self._n > 1 else self.S("z")
+        return self.var_ref("z", i) if self._n > 1 else self.var_ref("z")
 
     def _b(self, i):
-        return self.S("b", i) if self._n else self.S("b")
+        return self.var_ref("b", i) if self._n else self.var_ref("b")
 
     def _a(self, i):
-        return self.S("a", i) if self._n else self.S("a")
+        return self.var_ref("a", i) if self._n else self.var_ref("a")
 
     def start(self):
-        return [f"{self._z(i)} = 0.0;" for i in range(self._n)] + [f"{self.S('y')} = 0.0;"]
+        return [f"{self._z(i)} = 0.0;" for i in range(self._n)] + [f"{self.var_ref('y')} = 0.0;"]
 
     def derive(self):
         n = self._n
@@ -55,13 +54,13 @@ class DiscreteTransferFunctionEmitter(Emitter):
     def output(self, ins, outs):
         u, y = ins[0], outs[0]
         expr = f"{self._b(0)} * {u} + {self._z(0)}" if self._n else f"{self._b(0)} * {u}"
-        return [f"{self.S('y')} = {expr};", f"{y} = {self.S('y')};"]
+        return [f"{self.var_ref('y')} = {expr};", f"{y} = {self.var_ref('y')};"]
 
     def update(self, ins, outs):
         n = self._n
         if not n:
             return []
-        u, y = ins[0], self.S("y")
+        u, y = ins[0], self.var_ref("y")
         lines = []
         for i in range(n - 1):  # in place: z[i] reads z[i+1] before it is overwritten
             lines.append(f"{self._z(i)} = {self._b(i + 1)} * {u} - {self._a(i + 1)} * {y} + "

@@ -4,7 +4,6 @@ from ..emitter import Emitter
 class GainEmitter(Emitter):
     """y = k * u (scalar k, elementwise)."""
 
-    block_type = "Gain"
 
     def parameters(self):
         if getattr(self.block.k, "ndim", 0):
@@ -13,4 +12,4 @@ class GainEmitter(Emitter):
 
     def output(self, ins, outs):
         u, y = ins[0], outs[0]
-        return [f"{y[j]} = {self.P('k')} * {u[j]};" for j in range(y.width)]
+        return [f"{y[j]} = {self.param_ref('k')} * {u[j]};" for j in range(y.width)]

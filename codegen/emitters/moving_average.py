@@ -5,7 +5,6 @@ class MovingAverageEmitter(Emitter):
     """Mean of the last `window` inputs, the Python block's ring buffer and running sum
     operation for operation, including the left-to-right re-sum of the buffer at each wrap."""
 
-    block_type = "MovingAverage"
 
     def out_widths(self, in_widths):
         self.width = in_widths[0]
@@ -17,40 +16,40 @@ class MovingAverageEmitter(Emitter):
                 self.var("head"), self.var("filled")]
 
     def _buf(self, i, j):
-        return self.S("buf", i * self.width + j)
+        return self.var_ref("buf", i * self.width + j)
 
     def _total(self, j):
-        return self.S("total", j) if self.width > 1 else self.S("total")
+        return self.var_ref("total", j) if self.width > 1 else self.var_ref("total")
 
     def start(self):
         n, w = self.block.window, self.width
-        lines = [f"{self.S('buf', i)} = 0.0;" for i in range(n * w)] if n * w > 1 else \
-            [f"{self.S('buf')} = 0.0;"]
+        lines = [f"{self.var_ref('buf', i)} = 0.0;" for i in range(n * w)] if n * w > 1 else \
+            [f"{self.var_ref('buf')} = 0.0;"]
         lines += [f"{self._total(j)} = 0.0;" for j in range(w)]
-        lines += [f"{self.S('head')} = 0.0;", f"{self.S('filled')} = 0.0;"]
+        lines += [f"{self.var_ref('head')} = 0.0;", f"{self.var_ref('filled')} = 0.0;"]
         return lines
 
     def _buf_at_head(self, j):
         n, w = self.block.window, self.width
         if n * w == 1:
-            return self.S("buf")
-        return f"{self.S('buf')}[(int){self.S('head')} * {w} + {j}]"
+            return self.var_ref("buf")
+        return f"{self.var_ref('buf')}[(int){self.var_ref('head')} * {w} + {j}]"
 
     def output(self, ins, outs):
         u, y = ins[0], outs[0]
         n = self.block.window
-        lines = [f"if ({self.S('filled')} == {n}.0) {{"]
+        lines = [f"if ({self.var_ref('filled')} == {n}.0) {{"]
         lines += [f"    {y[j]} = (({self._total(j)} - {self._buf_at_head(j)}) + {u[j]}) / "
                   f"{n}.0;" for j in range(y.width)]
         lines.append("} else {")
-        lines += [f"    {y[j]} = ({self._total(j)} + {u[j]}) / ({self.S('filled')} + 1.0);"
+        lines += [f"    {y[j]} = ({self._total(j)} + {u[j]}) / ({self.var_ref('filled')} + 1.0);"
                   for j in range(y.width)]
         lines.append("}")
         return lines
 
     def _resum(self, j):
         n, w = self.block.window, self.width
-        items = [self.S("buf", i * w + j) if n * w > 1 else self.S("buf") for i in range(n)]
+        items = [self.var_ref("buf", i * w + j) if n * w > 1 else self.var_ref("buf") for i in range(n)]
         lines = [f"double t = 0.0 + {items[0]};"]
         lines += [f"t = t + {x};" for x in items[1:]]
         lines.append(f"{self._total(j)} = t;")
@@ -59,7 +58,7 @@ class MovingAverageEmitter(Emitter):
     def update(self, ins, outs):
         u = ins[0]
         n = self.block.window
-        head, filled = self.S("head"), self.S("filled")
+        head, filled = self.var_ref("head"), self.var_ref("filled")
         lines = [f"if ({filled} == {n}.0) {{"]
         lines += [f"    {self._total(j)} = ({self._total(j)} - {self._buf_at_head(j)}) + "
                   f"{u[j]};" for j in range(u.width)]

@@ -4,7 +4,6 @@ from ..emitter import Emitter
 class MuxEmitter(Emitter):
     """y = [u1, u2, ...], vectors spliced in whole."""
 
-    block_type = "Mux"
 
     def out_widths(self, in_widths):
         return [sum(in_widths)]

@@ -6,7 +6,6 @@ class ProductEmitter(Emitter):
     """y = u1 o2 u2 ... left to right from the first term, a leading '/' being 1/u1;
     elementwise, IEEE division (as the Python block's fallback for a zero divisor)."""
 
-    block_type = "Product"
 
     def out_widths(self, in_widths):
         return [widths_equal(self, in_widths, "input widths")]

@@ -6,7 +6,6 @@ class QuantizerEmitter(Emitter):
     half_away rule; nearbyint() (round to nearest even in the default rounding mode) is
     Python's round() for half_even."""
 
-    block_type = "Quantizer"
 
     def parameters(self):
         return [self.param("interval")]
@@ -14,6 +13,6 @@ class QuantizerEmitter(Emitter):
     def output(self, ins, outs):
         u, y = ins[0], outs[0]
         rounding = "round" if self.block.rounding == "half_away" else "nearbyint"
-        q = self.P("interval")
+        q = self.param_ref("interval")
         return [f"{y[j]} = {q} * {rounding}({u[j]} / {q});"
                 for j in range(y.width)]

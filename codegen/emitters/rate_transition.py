@@ -6,7 +6,6 @@ class RateTransitionEmitter(Emitter):
     the task the compiler chose); 1/z: y = buffer, buffer <- u at the slow input hits,
     buffer starting at `initial` (a fixed parameter)."""
 
-    block_type = "RateTransition"
 
     def parameters(self):
         return [self.param("initial")] if self._delay else []
@@ -24,7 +23,7 @@ class RateTransitionEmitter(Emitter):
 
     def _init(self, j):
         p = self.param("initial")
-        return self.P("initial", j) if p.size > 1 else self.P("initial")
+        return self.param_ref("initial", j) if p.size > 1 else self.param_ref("initial")
 
     def start(self):
         if not self._delay:
@@ -33,15 +32,15 @@ class RateTransitionEmitter(Emitter):
         if p.size not in (1, self.width):
             raise self.unsupported("initial", p.value, f"a number or {self.width} numbers")
         if self.width == 1:
-            return [f"{self.S('buffer')} = {self._init(0)};"]
-        return [f"{self.S('buffer', j)} = {self._init(j)};" for j in range(self.width)]
+            return [f"{self.var_ref('buffer')} = {self._init(0)};"]
+        return [f"{self.var_ref('buffer', j)} = {self._init(j)};" for j in range(self.width)]
 
     def output(self, ins, outs):
         y = outs[0]
         if self._delay:
             if y.width == 1:
-                return [f"{y} = {self.S('buffer')};"]
-            return [f"{y[j]} = {self.S('buffer', j)};" for j in range(y.width)]
+                return [f"{y} = {self.var_ref('buffer')};"]
+            return [f"{y[j]} = {self.var_ref('buffer', j)};" for j in range(y.width)]
         u = ins[0]
         return [f"{y[j]} = {u[j]};" for j in range(y.width)]
 
@@ -50,5 +49,5 @@ class RateTransitionEmitter(Emitter):
             return []
         u = ins[0]
         if u.width == 1:
-            return [f"{self.S('buffer')} = {u};"]
-        return [f"{self.S('buffer', j)} = {u[j]};" for j in range(u.width)]
+            return [f"{self.var_ref('buffer')} = {u};"]
+        return [f"{self.var_ref('buffer', j)} = {u[j]};" for j in range(u.width)]

@@ -5,7 +5,6 @@ from ._common import el, widths_equal
 class RelationalEmitter(Emitter):
     """y = (a op b) as 1.0 or 0.0, elementwise; op is compiled in."""
 
-    block_type = "Relational"
 
     def out_widths(self, in_widths):
         return [widths_equal(self, in_widths, "input widths")]

@@ -6,14 +6,13 @@ class SaturationEmitter(Emitter):
     """Scalar: u < lower ? lower : u > upper ? upper : u (the Python tests, in order);
     vector: numpy.clip elementwise. lower and upper are tunable."""
 
-    block_type = "Saturation"
 
     def parameters(self):
         return [self.param("lower"), self.param("upper")]
 
     def output(self, ins, outs):
         u, y = ins[0], outs[0]
-        lo, hi = self.P("lower"), self.P("upper")
+        lo, hi = self.param_ref("lower"), self.param_ref("upper")
         if u.width == 1:
             return [f"{y} = {u} < {lo} ? {lo} : ({u} > {hi} ? {hi} : {u});"]
         return [f"{y[j]} = {np_clip(u[j], lo, hi)};" for j in range(y.width)]

@@ -6,7 +6,6 @@ from ..emitter import Emitter
 class SelectorEmitter(Emitter):
     """y = u[indices], 0-based, in the order given (a scalar for one index)."""
 
-    block_type = "Selector"
 
     def _indices(self):
         idx = self.block.indices

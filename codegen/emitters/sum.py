@@ -4,7 +4,6 @@ from ..emitter import Emitter
 class SumEmitter(Emitter):
     """y = s1 u1 s2 u2 ..., left to right, as the Python block evaluates it."""
 
-    block_type = "Sum"
 
     def output(self, ins, outs):
         signs = self.block.signs

@@ -4,7 +4,6 @@ from ..emitter import Emitter
 class SwitchEmitter(Emitter):
     """y = criterion(ctrl) ? on_true : on_false; threshold tunable, criterion compiled."""
 
-    block_type = "Switch"
 
     def parameters(self):
         return [self.param("threshold")]
@@ -21,7 +20,7 @@ class SwitchEmitter(Emitter):
         on_true, ctrl, on_false = ins
         y = outs[0]
         crit = self.block.criterion
-        test = f"{ctrl} != 0.0" if crit == "nonzero" else f"{ctrl} {crit} {self.P('threshold')}"
+        test = f"{ctrl} != 0.0" if crit == "nonzero" else f"{ctrl} {crit} {self.param_ref('threshold')}"
         lines = [f"if ({test}) {{"]
         lines += [f"    {y[j]} = {on_true[j]};" for j in range(y.width)]
         lines.append("} else {")

@@ -4,7 +4,6 @@ from ..emitter import Emitter
 class UnitDelayEmitter(Emitter):
     """y[k] = x; x <- u. The initial value is a fixed parameter."""
 
-    block_type = "UnitDelay"
 
     def parameters(self):
         return [self.param("initial")]
@@ -18,17 +17,17 @@ class UnitDelayEmitter(Emitter):
 
     def start(self):
         if self.cb_width == 1:
-            return [f"{self.S('x')} = {self.P('initial')};"]
-        return [f"{self.S('x', j)} = {self.P('initial')};" for j in range(self.cb_width)]
+            return [f"{self.var_ref('x')} = {self.param_ref('initial')};"]
+        return [f"{self.var_ref('x', j)} = {self.param_ref('initial')};" for j in range(self.cb_width)]
 
     def output(self, ins, outs):
         y = outs[0]
         if y.width == 1:
-            return [f"{y} = {self.S('x')};"]
-        return [f"{y[j]} = {self.S('x', j)};" for j in range(y.width)]
+            return [f"{y} = {self.var_ref('x')};"]
+        return [f"{y[j]} = {self.var_ref('x', j)};" for j in range(y.width)]
 
     def update(self, ins, outs):
         u = ins[0]
         if u.width == 1:
-            return [f"{self.S('x')} = {u};"]
-        return [f"{self.S('x', j)} = {u[j]};" for j in range(u.width)]
+            return [f"{self.var_ref('x')} = {u};"]
+        return [f"{self.var_ref('x', j)} = {u[j]};" for j in range(u.width)]

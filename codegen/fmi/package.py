@@ -150,6 +150,10 @@ def _xml_double(value: float) -> str:
     return repr(value)
 
 
+def _bound(value: float | None) -> str | None:
+    return None if value is None else _xml_double(value)
+
+
 def _attrs(**items: Any) -> str:
     return "".join(f" {k}={quoteattr(str(v))}" for k, v in items.items() if v not in (None, ""))
 
@@ -221,7 +225,8 @@ def _md2(code: ModelCode) -> str:
         else:
             head = _attrs(name=v.name, valueReference=v.vr, description=v.description,
                           causality="parameter", variability=v.variability, initial="exact")
-            real = f"<Real{_attrs(unit=v.units, start=_xml_double(v.start))}/>"
+            real = "<Real" + _attrs(unit=v.units, min=_bound(v.min), max=_bound(v.max),
+                                    start=_xml_double(v.start)) + "/>"
         lines.append(f"    <ScalarVariable{head}>{real}</ScalarVariable>")
     lines += ["  </ModelVariables>", "  <ModelStructure>"]
     if outputs:
@@ -270,7 +275,8 @@ def _md3(code: ModelCode) -> str:
         else:
             attrs = _attrs(name=v.name, valueReference=v.vr, description=v.description,
                            causality="parameter", variability=v.variability,
-                           initial="exact", unit=v.units, start=_xml_double(v.start))
+                           initial="exact", unit=v.units, min=_bound(v.min),
+                           max=_bound(v.max), start=_xml_double(v.start))
         lines.append(f"    <Float64{attrs}/>")
     lines += ["  </ModelVariables>", "  <ModelStructure>"]
     lines += [f'    <Output valueReference="{vr}"/>' for vr in outputs]

@@ -292,13 +292,16 @@ def _check_declaration(cls: type[Block]) -> None:
             if missing:
                 raise TypeError(f"{where}: parameter {name!r}: By({other!r}) has no bound "
                                 f"for {missing[0]!r}")
-    defaults = type("Defaults", (), {n: d.default for n, d in cls.params.items()})()
+    # defaults in their canonical form (a block sees the same types whether a value was
+    # given or not), checked against the other defaults that their bounds follow
+    defaults = type("Defaults", (), {})()
     for name, decl in cls.params.items():
-        if decl.depends_on() and not decl.required and decl.default is not None:
+        if not decl.required and decl.default is not None:
             try:
-                decl.validate(decl.default, defaults)
+                decl.default = decl.validate(decl.default, defaults)
             except GraphError as exc:
                 raise TypeError(f"{where}: the default of {name!r}: {exc}") from None
+        setattr(defaults, name, decl.default)
 
 
 def _dependency_order(cls: type, params: dict[str, Param]) -> dict[str, Param]:

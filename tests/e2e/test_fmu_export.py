@@ -22,7 +22,6 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE,  # noqa: E402
 from fmpy.fmi3 import FMU3Slave  # noqa: E402
 from fmpy.validation import validate_fmu  # noqa: E402
 
-from servolink.codegen.emitters import EMITTERS  # noqa: E402
 from servolink.codegen.fmi import export_fmu  # noqa: E402
 from servolink.codegen.fmi.package import rebuild_sources_only  # noqa: E402
 from servolink.runtime.app.cli import main  # noqa: E402
@@ -488,8 +487,6 @@ def test_null_and_wrong_state_calls_do_not_crash(unzipped, fmi):
 
 # -- a PID with saturation (the other emitters) ---------------------------------------------
 
-@pytest.mark.skipif(not {"DiscretePID", "Saturation"} <= set(EMITTERS),
-                    reason="DiscretePID/Saturation emitters not available")
 @pytest.mark.parametrize("fmi", [2, 3])
 def test_pid_and_saturation_back_to_back(folder, fmi, tmp_path):
     graph = folder / "pid_loop.yaml"

@@ -12,7 +12,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from servolink.codegen.build import build_shared
-from servolink.codegen.emitters import EMITTERS
+from servolink.codegen.model_c import exportable_types
 from servolink.codegen.extract import extract
 from servolink.codegen.model_c import generate
 from servolink.codegen.native import NativeModel
@@ -671,7 +671,7 @@ def test_unsupported_block_lists_the_exportable_types(tmp_path):
     assert "Print has no C emitter" in text and "dut/show" in text
     for name in ("DiscretePID", "Counter", "RateTransition", "MovingAverage", "Switch"):
         assert name in text
-    assert set(EMITTERS) >= {"Constant", "Gain", "Sum", "Product", "Saturation", "UnitDelay",
+    assert set(exportable_types()) >= {"Constant", "Gain", "Sum", "Product", "Saturation", "UnitDelay",
                              "RateTransition", "Counter", "DiscretePID", "MovingAverage",
                              "Relational", "Switch", "Selector", "Mux", "Demux"}
 
