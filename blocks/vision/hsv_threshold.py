@@ -5,7 +5,7 @@ import numpy as np
 from servolink.runtime.api.block import Block, In, Out
 from servolink.runtime.api.params import By, Param
 
-from ._common import describe, reuse
+from ._buffers_and_checks import describe, reuse
 
 _FULL = {"opencv8": (180.0, 255.0), "unit": (1.0, 1.0)}  # hue span, S/V span per scale
 
@@ -57,13 +57,13 @@ class HSVThreshold(Block):
                    doc="float32 soft membership in [0, 1] (None unless soft_weight)"))
     scale = Param("choice", "opencv8", choices=tuple(_FULL),
                   doc="scale of hue/sat/val: opencv8 (H 0..180, S, V 0..255) or unit ([0, 1])")
-    hue = Param("pairs", [[0, 10], [170, 180]], wrap=True, tunable=True, min=0,
+    hue = Param("pairs", [[0, 10], [170, 180]], wrap=True, tunable=True, min=0, display="hue",
                 max=By("scale", **{s: h for s, (h, _) in _FULL.items()}),
                 doc="hue ranges, inclusive, OR'ed; lo > hi wraps through 0")
-    sat = Param("pair", [100, 255], tunable=True, min=0,
+    sat = Param("pair", [100, 255], tunable=True, min=0, display="saturation",
                 max=By("scale", **{s: v for s, (_, v) in _FULL.items()}),
                 doc="saturation range, inclusive")
-    val = Param("pair", [70, 255], tunable=True, min=0,
+    val = Param("pair", [70, 255], tunable=True, min=0, display="value",
                 max=By("scale", **{s: v for s, (_, v) in _FULL.items()}),
                 doc="value range, inclusive")
     soft_weight = Param("bool", False, doc="also output the soft weight image (else None)")

@@ -21,6 +21,7 @@ ARRAY_KINDS = ("numeric", "vector", "matrix", "pair", "pairs")
 STRUCTURED_KINDS = ("list", "record", "mapping", "union")
 KINDS = SCALAR_KINDS + ARRAY_KINDS + STRUCTURED_KINDS
 NUMERIC_KINDS = ("float", "int") + ARRAY_KINDS
+DISPLAYS = ("", "hue", "saturation", "value")  # colour gradients a control may show
 
 _NO_DEFAULT = object()
 
@@ -65,7 +66,7 @@ class Param:
     `wrap`), pairs (a list of pairs); list (of `items`), record (a mapping with declared
     `fields`), mapping (free keys, values of `items`), union (the first of `options` that
     accepts the value). `min`/`max` bound every number in the value; either may be a
-    `By`. Nested declarations (items, fields, options) take no name and no doc of their
+    `By`. `display` names the colour a control's track shows (hue, saturation, value). Nested declarations (items, fields, options) take no name and no doc of their
     own beyond what they say.
     """
 
@@ -75,7 +76,8 @@ class Param:
                  doc: str = "", strict_min: bool = False, allow_inf: bool | None = None,
                  integer: bool = False, wrap: bool = False, items: Param | None = None,
                  fields: dict[str, Param] | None = None,
-                 options: tuple[Param, ...] | None = None, min_items: int = 0):
+                 options: tuple[Param, ...] | None = None, min_items: int = 0,
+                 display: str = ""):
         if kind not in KINDS:
             raise TypeError(f"Param kind {kind!r} is not one of {', '.join(KINDS)}")
         if kind == "choice" and not choices:
@@ -86,6 +88,8 @@ class Param:
             raise TypeError("a record Param needs fields={name: Param(...)}")
         if kind == "union" and not options:
             raise TypeError("a union Param needs options=(Param(...), ...)")
+        if display not in DISPLAYS:
+            raise TypeError(f"Param display {display!r} is not one of {DISPLAYS}")
         self.kind = kind
         self.min = min
         self.max = max
@@ -101,6 +105,7 @@ class Param:
         self.fields = dict(fields) if fields else None
         self.options = tuple(options) if options else None
         self.min_items = min_items
+        self.display = display  # how a control paints its track (a colour gradient)
         if kind == "pairs" and not min_items:
             self.min_items = 1
         self.name = "?"  # set by Block.__init_subclass__ (or the enclosing Param)
@@ -402,6 +407,8 @@ class Param:
         }
         if self.kind in ("pair", "pairs"):
             info["wrap"] = self.wrap
+        if self.display:
+            info["display"] = self.display
         if self.depends_on():
             info["bounds_follow"] = sorted(self.depends_on())
         return info

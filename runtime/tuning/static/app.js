@@ -19,15 +19,6 @@
                          "#db2777", "#0891b2", "#65a30d", "#9333ea", "#475569"];
   const NUMERIC_KINDS = new Set(["scalar", "vector", "array"]);
 
-  // Bounds for [lo, hi] parameters whose declaration gives none, by block type.
-  const HINTS = {
-    HSVThreshold: {
-      hue: {opencv8: [0, 180], unit: [0, 1], gradient: "hue"},
-      sat: {opencv8: [0, 255], unit: [0, 1], gradient: "sat"},
-      val: {opencv8: [0, 255], unit: [0, 1], gradient: "val"},
-    },
-  };
-
   const $ = (sel, root = document) => root.querySelector(sel);
   const el = (tag, attrs = {}, ...children) => {
     const node = document.createElement(tag);
@@ -137,14 +128,10 @@
   // -- parameter controls -------------------------------------------------------------
   // A control: {node, names, set(value), onChange(cb)}; it calls send(names, value) itself.
 
+  // The declared bounds in force for this block (GET /api/model); open ends get a range
+  // around the value.
   function boundsFor(spec, value) {
-    const hint = spec.hint;
     let lo = spec.min, hi = spec.max;
-    if (hint) {
-      const scale = hint[spec.scale || "opencv8"] || hint.opencv8;
-      if (lo === null || lo === undefined) lo = scale[0];
-      if (hi === null || hi === undefined) hi = scale[1];
-    }
     const flat = [].concat(...[value]).flat().filter((x) => typeof x === "number");
     const top = flat.length ? Math.max(...flat.map(Math.abs)) : 1;
     if (lo === null || lo === undefined) lo = flat.every((x) => x >= 0) ? 0 : -niceCeil(2 * top);
@@ -153,20 +140,19 @@
   }
 
   function stepFor(spec, lo, hi) {
-    if (spec.kind === "int") return 1;
-    if (spec.hint && (spec.scale || "opencv8") === "opencv8") return 1;
+    if (spec.integer) return 1;
     return niceStep(hi - lo);
   }
 
   function gradientFor(spec) {
-    const g = spec.hint && spec.hint.gradient;
+    const g = spec.display;
     if (g === "hue") {
       const stops = [];
       for (let h = 0; h <= 180; h += 15) stops.push(`hsl(${h * 2}, 90%, 50%) ${(h / 180) * 100}%`);
       return `linear-gradient(to right, ${stops.join(", ")})`;
     }
-    if (g === "sat") return "linear-gradient(to right, hsl(0, 0%, 62%), hsl(0, 95%, 50%))";
-    if (g === "val") return "linear-gradient(to right, #000, hsl(0, 95%, 50%))";
+    if (g === "saturation") return "linear-gradient(to right, hsl(0, 0%, 62%), hsl(0, 95%, 50%))";
+    if (g === "value") return "linear-gradient(to right, #000, hsl(0, 95%, 50%))";
     return null;
   }
 
@@ -371,10 +357,8 @@
         spec.max !== null && spec.max !== undefined) return sliderControl(spec, send);
     if (kind === "float" || kind === "int" || (kind !== "str" && typeof value === "number"))
       return numberControl(spec, send);
-    const loHi = spec.hint || /\blo\b.*\bhi\b|\bmin\b.*\bmax\b/i.test(spec.doc || "");
-    if (isPair(value) && loHi) return pairControl(spec, send);
-    if (isPairList(value) && loHi)
-      return pairListControl(spec, send);
+    if (kind === "pair" && isPair(value)) return pairControl(spec, send);
+    if (kind === "pairs" && isPairList(value)) return pairListControl(spec, send);
     if (Array.isArray(value) && value.length <= 8 && value.every(isNum))
       return vectorControl(spec, send);
     if (kind === "str" || typeof value === "string") return textControl(spec, send, false);
@@ -499,9 +483,7 @@
 
   // -- building the parameter panel ---------------------------------------------------
   function specOf(decl, block, label, names) {
-    const scaleParam = block && block.params.find((p) => p.name === "scale");
-    const hint = block && HINTS[block.type] && HINTS[block.type][decl.name];
-    return {...decl, label, names, hint, scale: scaleParam && scaleParam.value};
+    return {...decl, label, names};
   }
 
   function paramRow(spec, extra) {
