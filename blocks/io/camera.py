@@ -32,7 +32,7 @@ from servolink.runtime.api.block import Block, EndOfRun
 from servolink.runtime.api.params import Param
 from servolink.runtime.api.text import counted
 
-from . import _common as c
+from . import _files_and_pixels as c
 
 BACKENDS = {"v4l2": "CAP_V4L2", "any": "CAP_ANY"}
 

@@ -5,7 +5,7 @@ import numpy as np
 from servolink.runtime.api.block import Block, EndOfRun, Out
 from servolink.runtime.api.params import Param
 
-from . import _common as c
+from . import _files_and_pixels as c
 
 
 class ImageSequence(Block):

@@ -5,7 +5,7 @@ import cv2
 from servolink.runtime.api.block import Block, In
 from servolink.runtime.api.params import Param
 
-from . import _common as c
+from . import _files_and_pixels as c
 from .background import BackgroundWriter
 
 

@@ -23,7 +23,7 @@ from servolink.runtime.api.block import Block, EndOfRun, In, Out
 from servolink.runtime.api.errors import GraphError
 from servolink.runtime.api.params import Param
 
-from . import _common as c
+from . import _files_and_pixels as c
 from .background import BackgroundWriter
 
 MANIFEST = "recording.yaml"

@@ -6,7 +6,7 @@ from servolink.runtime.api.block import Block, EndOfRun, Out
 from servolink.runtime.api.params import Param
 from servolink.runtime.api.text import counted
 
-from . import _common as c
+from . import _files_and_pixels as c
 
 
 class VideoFile(Block):

@@ -7,7 +7,7 @@ from servolink.runtime.api.block import Block, In
 from servolink.runtime.api.params import Param
 from servolink.runtime.api.text import counted
 
-from . import _common as c
+from . import _files_and_pixels as c
 from .background import BackgroundWriter
 
 # Default codec (fourcc) per container; all available in opencv-python-headless's FFmpeg.

@@ -5,7 +5,7 @@ import numpy as np
 from servolink.runtime.api.block import Block, In, Out
 from servolink.runtime.api.params import Param
 
-from ._common import describe, reuse
+from ._buffers_and_checks import describe, reuse
 
 _EMPTY2 = np.zeros((0, 2))
 _EMPTY4 = np.zeros((0, 4), np.int32)

@@ -3,7 +3,7 @@ import numpy as np
 from servolink.runtime.api.block import Block, In, Out
 from servolink.runtime.api.params import Param
 
-from ._common import describe, reuse
+from ._buffers_and_checks import describe, reuse
 
 # conversion -> (OpenCV code, input channels, output channels)
 CONVERSIONS = {

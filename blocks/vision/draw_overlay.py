@@ -5,7 +5,7 @@ import numpy as np
 from servolink.runtime.api.block import Block, In, Out
 from servolink.runtime.api.params import Param
 
-from ._common import describe, reuse
+from ._buffers_and_checks import describe, reuse
 
 _FIELDS = dict(x=1.0, y=-0.5, z=0.25, x_cm=100.0, y_cm=-50.0, z_cm=25.0, i=0, u=1.0, v=2.0)
 

@@ -3,7 +3,7 @@ import numpy as np
 from servolink.runtime.api.block import Block, In, Out
 from servolink.runtime.api.params import Param
 
-from ._common import describe, int_pair, reuse
+from ._buffers_and_checks import describe, int_pair, reuse
 
 OPS = {"erode": cv2.MORPH_ERODE, "dilate": cv2.MORPH_DILATE,
        "open": cv2.MORPH_OPEN, "close": cv2.MORPH_CLOSE}

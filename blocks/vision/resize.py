@@ -3,7 +3,7 @@ import numpy as np
 from servolink.runtime.api.block import Block, In, Out
 from servolink.runtime.api.params import Param
 
-from ._common import describe, reuse
+from ._buffers_and_checks import describe, reuse
 
 INTERPOLATIONS = {"nearest": cv2.INTER_NEAREST, "linear": cv2.INTER_LINEAR,
                   "area": cv2.INTER_AREA, "cubic": cv2.INTER_CUBIC,

@@ -1,5 +1,5 @@
 from ..emitter import Emitter, c_double
-from ._common import np_clip, py_min_max
+from .c_math import np_clip, py_min_max
 
 
 class DiscreteIntegratorEmitter(Emitter):

@@ -1,5 +1,5 @@
 from ..emitter import Emitter, c_double
-from ._common import py_min_max
+from .c_math import py_min_max
 
 
 def _c(x):

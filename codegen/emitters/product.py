@@ -1,5 +1,5 @@
 from ..emitter import Emitter
-from ._common import el, widths_equal
+from .c_math import el, widths_equal
 
 
 class ProductEmitter(Emitter):

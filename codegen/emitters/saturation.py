@@ -1,5 +1,5 @@
 from ..emitter import Emitter
-from ._common import np_clip
+from .c_math import np_clip
 
 
 class SaturationEmitter(Emitter):
