@@ -132,27 +132,26 @@ class _Editor:
 
     # replacing a value that is written
     def replace(self, name: str, key_node: yaml.Node, node: yaml.Node, old: Any,
-                new: Any, scope_name) -> None:
-        self._edits(name, node, old, new, key_node.start_mark.column, scope_name)
+                new: Any) -> None:
+        self._edits(name, node, old, new, key_node.start_mark.column)
 
-    def _edits(self, name: str, node: yaml.Node, old: Any, new: Any, key_column: int,
-               scope_name) -> None:
+    def _edits(self, name: str, node: yaml.Node, old: Any, new: Any, key_column: int) -> None:
         if same(old, new):
             return
         if isinstance(node, yaml.SequenceNode) and isinstance(old, list) \
                 and isinstance(new, list) and len(old) == len(new) == len(node.value):
             for item, o, n in zip(node.value, old, new):
-                self._edits(name, item, o, n, -1, scope_name)
+                self._edits(name, item, o, n, -1)
             return
         if isinstance(node, yaml.MappingNode) and isinstance(old, dict) \
                 and isinstance(new, dict) and list(old) == list(new) \
                 and [k.value for k, _ in node.value] == list(old):
             for (_, item), key in zip(node.value, old):
-                self._edits(name, item, old[key], new[key], -1, scope_name)
+                self._edits(name, item, old[key], new[key], -1)
             return
         if _bound(node):
             written = self.text[node.start_mark.index:_end(node, self.text)].strip()
-            refs = list(dict.fromkeys(scope_name(n) for n in NAME_IN_TEXT.findall(written)))
+            refs = list(dict.fromkeys(NAME_IN_TEXT.findall(written)))
             names = ", ".join(f"'{n}'" for n in refs)
             shown = written if len(written) <= 50 else written[:47] + "..."
             raise _Refused(
@@ -262,16 +261,12 @@ def _plan(editor: _Editor, base, name: str, old: Any, new: Any) -> None:
     """Add the edits that save `name` = `new` (now `old`) to the editor, or refuse."""
     file = editor.file
     blocks = _get(editor.root, "blocks")[1]
-
-    def top_name(ref: str) -> str:
-        return ref
-
     if name in base.workspace:
         entry = base.workspace[name]
         instance, dot, pname = name.rpartition(".")
         if not dot:  # a top-level workspace parameter
             key, node = _get(_get(editor.root, "parameters")[1], name)
-            editor.replace(name, key, node, old, new, top_name)
+            editor.replace(name, key, node, old, new)
             return
         if "/" in instance:
             outer = instance.split("/")[0]
@@ -286,7 +281,7 @@ def _plan(editor: _Editor, base, name: str, old: Any, new: Any) -> None:
         params = _get(body, "params")
         written = _get(params[1], pname) if params else None
         if written:
-            editor.replace(name, written[0], written[1], old, new, top_name)
+            editor.replace(name, written[0], written[1], old, new)
         else:
             editor.add(block_key, body, pname, new)
         return
@@ -317,7 +312,7 @@ def _plan(editor: _Editor, base, name: str, old: Any, new: Any) -> None:
     params = _get(body, "params")
     written = _get(params[1], pname) if params else None
     if written:
-        editor.replace(name, written[0], written[1], old, new, top_name)
+        editor.replace(name, written[0], written[1], old, new)
     else:
         editor.add(block_key, body, pname, new)
 
