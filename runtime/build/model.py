@@ -115,6 +115,10 @@ class Model:
     def plan_changes(self, changes: dict[str, Any], require_tunable: bool = True) -> ChangePlan:
         """Validate a whole change request into a ChangePlan; nothing changes yet.
 
+        Each block's values are checked on a copy (Block.changed): the running block is
+        never touched. Workspace values are tried on the entries and restored before
+        returning, so a reader of workspace values must not overlap it (the tuning server
+        holds one lock around both). apply() sets the values, between two ticks.
         Raises GraphError naming the first bad entry.
         """
         plan = ChangePlan()

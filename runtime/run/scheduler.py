@@ -12,6 +12,7 @@ changes of one request together.
 """
 from __future__ import annotations
 
+import copy
 import math
 import threading
 import time
@@ -23,7 +24,7 @@ import numpy as np
 
 from . import concurrency
 from ..api.block import Block, EndOfRun
-from ..api.errors import GraphError
+from ..api.errors import GraphError, suggest
 from ..build.model import ChangePlan, CompiledBlock, Model
 
 MAX_TABLE = 100_000  # hit-pattern table entries; longer hyperperiods are computed per tick
@@ -70,8 +71,10 @@ class Simulator:
         self.monitor: Callable[[int, float], None] | None = None  # called after tick k
         self.applied_at: dict[int, int] = {}  # version -> the first tick it was in force
         self._applied = threading.Condition()
-        # Held around each monitored tick and around the validation of a staged request
-        # (plan_changes tries the new values on the live blocks), so no tick overlaps it.
+        # Held around each monitored tick, and by the tuning server around a read that must
+        # see one version (values, a preview frame), so no read sees half a tick. Staging
+        # does not take it: plan_changes validates on copies of the blocks and never
+        # touches the running ones; _commit sets the values between two ticks.
         self.tick_lock = threading.Lock()
         self.recorders: dict[str, tuple[list[int], list[Any]]] = {}
         self._log = self._check_log(log or [])
@@ -82,7 +85,6 @@ class Simulator:
 
     # -- logging ----------------------------------------------------------------------
     def _check_log(self, names: list[str]) -> list[str]:
-        from ..api.errors import suggest
         for name in names:
             if name not in self.model.slot_of:
                 raise GraphError(f"no signal '{name}' to log",
@@ -401,7 +403,6 @@ def _keep(value: Any) -> Any:
     if isinstance(value, np.ndarray):
         return value.copy()
     if isinstance(value, (list, dict, tuple)):
-        import copy
         return copy.deepcopy(value)
     return value
 

@@ -43,8 +43,9 @@ class Api:
         self.gate = gate
         self.pool = pool
         self.tuned: dict[str, None] = {}  # names set successfully since start, in order
-        # Only the server's validations try values on the live blocks, all under this
-        # lock; a reply reads the values under it, without waiting for a running tick.
+        # Staging tries workspace values on the model's entries (plan_changes restores
+        # them; blocks are checked on copies), one request at a time under this lock; a
+        # reply reads the values under it, never a trial one, without waiting for a tick.
         self._validate_lock = threading.Lock()
 
     async def _in_pool(self, fn: Any, *args: Any) -> Any:

@@ -1,9 +1,10 @@
 """The live-tuning server (docs/tuning-api.md): aiohttp on its own thread and event loop.
 
-The scheduler never waits for it except while a set request is validated (plan_changes
-tries the values on the blocks, so it holds the simulator's tick lock for that moment).
-Values are validated here, staged whole with Simulator.stage, and committed by the
-scheduler between two ticks; signals leave through the Monitor hook as copies.
+The scheduler never waits for it except while it reads one consistent version (values,
+a preview frame) under the simulator's tick lock. Values are validated here, staged whole
+with Simulator.stage (plan_changes checks them on copies of the blocks, never on the
+running ones), and committed by the scheduler between two ticks; signals leave through
+the Monitor hook as copies.
 
 This module is the server's lifecycle (thread, loop, routes, start and close); the
 request gate is in security.py, the replies in replies.py, the handlers in handlers.py
