@@ -33,38 +33,28 @@ class DiscreteIntegrator(Block):
     held at clip(initial); integration resumes at the first sample with reset == 0
     (whose output, for BE/TR, already includes that sample's K*T*u or K*T/2*u).
 
-    Ports:
-      in  u      signal (a number or an array, elementwise); feedthrough except with
-                 forward_euler
-      in  reset  optional level reset (scalar); direct feedthrough
-      out y      the integral
-
-    Params:
-      K            gain (tunable), units of y per (units of u * s)
-      method       forward_euler | backward_euler | trapezoidal (structural)
-      initial      initial state (a number, or an array matching u)
-      upper_limit, lower_limit  saturation of the state and output (tunable, default
-                   +-inf, lower_limit <= upper_limit)
-
-    Sample time: inherited. Feedthrough: u for backward_euler and trapezoidal, not for
-    forward_euler; reset yes.
-
         integ: {type: DiscreteIntegrator, params: {K: 1.0, method: backward_euler}}
     """
 
     inputs = (
-        In("u", doc="signal to integrate"),
+        In("u", doc="signal to integrate, a number or an array (elementwise); no direct "
+                    "feedthrough with forward_euler"),
         In("reset", kind="scalar", optional=True, default=0.0,
            doc="level reset: nonzero holds the state at initial"),
     )
     outputs = (Out("y", doc="K times the integral of u"),)
     states = ("x",)
 
-    K = Param("float", 1.0, tunable=True, doc="integrator gain")
+    K = Param("float", 1.0, tunable=True,
+              doc="integrator gain, units of y per (units of u * s)")
     method = Param("choice", "forward_euler", choices=METHODS, doc="integration method")
-    initial = Param("numeric", 0.0, doc="initial state (also the value after a reset)")
-    upper_limit = Param("float", math.inf, tunable=True, doc="upper saturation limit")
-    lower_limit = Param("float", -math.inf, tunable=True, doc="lower saturation limit")
+    initial = Param("numeric", 0.0, doc="initial state, a number or an array matching u "
+                                        "(also the value after a reset)")
+    upper_limit = Param("float", math.inf, tunable=True,
+                        doc="upper saturation limit of the state and the output")
+    lower_limit = Param("float", -math.inf, tunable=True,
+                        doc="lower saturation limit of the state and the output "
+                            "(<= upper_limit)")
 
     def check(self):
         if self.lower_limit > self.upper_limit:

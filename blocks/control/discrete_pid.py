@@ -63,31 +63,8 @@ class DiscretePID(Block):
     feeds through), and the equations above run on them; an edge reset then advances the
     states as usual, a level reset holds them at the ICs while the reset is nonzero.
 
-    Ports:
-      in  e      error signal (scalar); direct feedthrough
-      in  reset  optional external reset (scalar); feedthrough when reset_on != none;
-                 required (connected) when reset_on != none, ignored otherwise
-      in  track  optional tracking signal TR (scalar, output units); no feedthrough;
-                 required when tracking is true, ignored otherwise
-      out u      controller output y (after saturation)
-
-    Params (tunable: P, I, D, N, upper_limit, lower_limit, Kb, Kt; the rest are
-    structural and change only with a restart):
-      P            proportional gain (output units per error unit)
-      I            integral gain (1/s); in ideal form I = 1/Ti
-      D            derivative gain (s)
-      N            derivative filter coefficient (1/s), N > 0; with a forward_euler
-                   filter N*Ts < 2 is required (PID-4), checked at start and on tuning
-                   (unless D == 0 and initial_filter == 0, when the filter stays at 0)
-      form         parallel | ideal
-      integrator_method, filter_method   forward_euler | backward_euler | trapezoidal
-      upper_limit, lower_limit           output limits (output units), default +-inf,
-                   lower_limit <= upper_limit
-      anti_windup  none | clamping | back_calculation
-      Kb           back-calculation gain (1/s)
-      tracking     true: enable the `track` input; Kt tracking gain (1/s)
-      reset_on     none | rising | falling | either | level
-      initial_integrator, initial_filter  initial xI and xF (at start and on reset)
+    With a forward_euler filter N*Ts < 2 is required (PID-4), checked at start and on
+    tuning (unless D == 0 and initial_filter == 0, when the filter stays at 0).
 
     Attribute `u_presat` holds the pre-saturation sum u of the latest output() call
     (a diagnostic, read-only).
@@ -100,24 +77,25 @@ class DiscretePID(Block):
     N makes the derivative term jump (d = g*N*(D*e - xF)). Limits, Kb and Kt act from the
     next output. No bumpless compensation of the states is done.
 
-    Sample time: inherited. Feedthrough: e yes; reset yes (when reset_on != none); track
-    no.
-
         pid: {type: DiscretePID, params: {P: 2, I: 1, D: 0.5, N: 5, upper_limit: 10}}
     """
 
     inputs = (
         In("e", kind="scalar", doc="error signal"),
         In("reset", kind="scalar", optional=True, default=0.0,
-           doc="external reset (see reset_on)"),
+           doc="external reset (see reset_on); must be connected when reset_on is not "
+               "none (then direct feedthrough), ignored otherwise"),
         In("track", kind="scalar", feedthrough=False, optional=True, default=0.0,
-           doc="tracking signal TR, used when tracking is true"),
+           doc="tracking signal TR, in output units; must be connected when tracking is "
+               "true, ignored otherwise"),
     )
     outputs = (Out("u", kind="scalar", doc="controller output, after the output limits"),)
     states = ("xI", "xF", "reset_prev")
 
-    P = Param("float", 1.0, tunable=True, doc="proportional gain")
-    I = Param("float", 1.0, tunable=True, units="1/s", doc="integral gain")
+    P = Param("float", 1.0, tunable=True,
+              doc="proportional gain, output units per error unit")
+    I = Param("float", 1.0, tunable=True, units="1/s",
+              doc="integral gain (in ideal form I = 1/Ti)")
     D = Param("float", 0.0, tunable=True, units="s", doc="derivative gain")
     N = Param("float", 100.0, min=0.0, strict_min=True, tunable=True, units="1/s",
               doc="derivative filter coefficient (1/Tf)")
@@ -127,8 +105,10 @@ class DiscretePID(Block):
                               doc="discretisation of the integrator")
     filter_method = Param("choice", "forward_euler", choices=METHODS,
                           doc="discretisation of the derivative filter")
-    upper_limit = Param("float", math.inf, tunable=True, doc="upper output limit")
-    lower_limit = Param("float", -math.inf, tunable=True, doc="lower output limit")
+    upper_limit = Param("float", math.inf, tunable=True,
+                        doc="upper output limit (output units)")
+    lower_limit = Param("float", -math.inf, tunable=True,
+                        doc="lower output limit (output units, <= upper_limit)")
     anti_windup = Param("choice", "none", choices=("none", "clamping", "back_calculation"),
                         doc="integrator anti-windup when the output saturates")
     Kb = Param("float", 1.0, min=0.0, tunable=True, units="1/s",

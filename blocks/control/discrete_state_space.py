@@ -13,32 +13,23 @@ class DiscreteStateSpace(Block):
     Matrices are lists of rows: a column B for two states is [[1], [2]]; [0.5] is the
     1 x 1 matrix [[0.5]]. The state is the attribute `x` (a numpy array).
 
-    Ports:
-      in  u   a number (m = 1) or a vector of m numbers
-      out y   a numpy array of p numbers, or a float when p = 1
-
-    Params:
-      A, B, C   system matrices (tunable with unchanged shapes)
-      D         feedthrough matrix, default zeros (p x m); tunable with unchanged shape,
-                but a block whose D was all zero at start may not gain a nonzero D
-                (feedthrough is structural)
-      x0        initial state: a number (every state) or n numbers; default 0
-      Units: those of the modelled system (x0 in state units).
-
-    Sample time: inherited. Feedthrough: u iff D has a nonzero element.
+    The matrices may be tuned only with unchanged shapes, and a block whose D was all
+    zero at start cannot gain a nonzero D (its feedthrough is fixed at start). Units are
+    those of the modelled system (x0 in state units).
 
         plant: {type: DiscreteStateSpace, params: {A: [[0.5]], B: [[1]], C: [[0.5]]}}
     """
 
-    inputs = (In("u", doc="input, a number or a vector of m numbers"),)
-    outputs = (Out("y", doc="output, p numbers (a float when p = 1)"),)
+    inputs = (In("u", doc="input, a number or a vector of m numbers; direct feedthrough "
+                         "only when D has a nonzero element"),)
+    outputs = (Out("y", doc="output, a numpy array of p numbers (a float when p = 1)"),)
     states = ("x",)
 
     A = Param("matrix", tunable=True, doc="state matrix, n x n")
     B = Param("matrix", tunable=True, doc="input matrix, n x m")
     C = Param("matrix", tunable=True, doc="output matrix, p x n")
     D = Param("matrix", None, tunable=True, doc="feedthrough matrix, p x m (default zeros)")
-    x0 = Param("numeric", 0.0, doc="initial state, a number or n numbers")
+    x0 = Param("numeric", 0.0, doc="initial state, a number (for every state) or n numbers")
 
     def check(self):
         A, B, C = self.A, self.B, self.C

@@ -17,23 +17,15 @@ class DiscreteTransferFunction(Block):
         y[k]      = b0*u[k] + z0[k]
         zi[k+1]   = b(i+1)*u[k] - a(i+1)*y[k] + z(i+1)[k]      (z(n)[k] = 0)
 
-    Ports:
-      in  u   scalar signal
-      out y   scalar response
-
-    Params:
-      num   numerator coefficients, len(num) <= len(den) (a proper H)
-      den   denominator coefficients, den[0] != 0
-      Both are tunable as long as the order stays the same and a block without direct
-      feedthrough does not gain it (a nonzero b0); units: y per unit of u.
-
-    Sample time: inherited. Feedthrough: u iff len(num) == len(den) and num[0] != 0
-    (numerator and denominator of the same order).
+    H must be proper: len(num) <= len(den). Tuning num and den must keep the order, and
+    cannot give a block without direct feedthrough a nonzero b0. H is in units of y per
+    unit of u.
 
         filter: {type: DiscreteTransferFunction, params: {num: [0.5], den: [1, -0.5]}}
     """
 
-    inputs = (In("u", kind="scalar", doc="input signal"),)
+    inputs = (In("u", kind="scalar", doc="input signal; direct feedthrough only when "
+                                         "len(num) == len(den) and num[0] != 0"),)
     outputs = (Out("y", kind="scalar", doc="filtered signal"),)
     states = ("z",)
 
