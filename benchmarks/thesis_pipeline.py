@@ -92,7 +92,6 @@ class FramePlayer(Block):
         player: {type: FramePlayer}      # compile_file(path, {"player.frames": pairs})
     """
 
-    family = "sources"
     outputs = (Out("left", "image", initial=None, doc="left image"),
                Out("right", "image", initial=None, doc="right image"))
     frames = Param("any", [], doc="list of (left, right) uint8 image pairs")

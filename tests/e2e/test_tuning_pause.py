@@ -25,7 +25,6 @@ RELEASE = threading.Event()  # lets tick HOLD_AT finish
 class HoldBlock(Block):
     """Waits inside its output at tick HOLD_AT until RELEASE is set."""
 
-    family = "sinks"
     inputs = (In("u"),)
 
     def start(self):

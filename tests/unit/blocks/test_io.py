@@ -230,7 +230,6 @@ def test_video_file_stops_at_the_end(tmp_path):
 class IoTestFailAt(Block):
     """Test block: pass the image through; raise RuntimeError at frame `at`."""
 
-    family = "io"
     inputs = (In("u", "image"), In("index", "scalar"))
     outputs = (Out("y", "image", initial=None),)
     at = Param("int", 3)

@@ -60,7 +60,6 @@ def test_new_block_in_twenty_lines():
     class Deadband(Block):
         """y = 0 inside [-width, width], else u. Feedthrough: u."""
 
-        family = "discrete"
         inputs = (In("u"),)
         outputs = (Out("y"),)
         width = Param("float", 0.5, min=0, tunable=True, doc="half width")

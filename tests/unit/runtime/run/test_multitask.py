@@ -32,7 +32,6 @@ HANG_S = 30.0  # a wait longer than this is a hang (a bug), reported as a failur
 class Busy(Block):
     """y = u, after sleeping `seconds` (work that takes time; sleeping releases the GIL)."""
 
-    family = "discrete"
     inputs = (In("u"),)
     outputs = (Out("y"),)
     seconds = Param("float", 0.0)
@@ -62,7 +61,6 @@ PROGRESS = Progress()
 class FastMark(Block):
     """y = u; notes the tick it ran (a block of the fastest task)."""
 
-    family = "discrete"
     inputs = (In("u"),)
     outputs = (Out("y"),)
     open_gate_at = Param("int", -1, doc="the tick at which it opens the Gate (-1: never)")
@@ -82,7 +80,6 @@ class WaitForFast(Block):
     last fast tick before this rate's next release when `ahead` is the ratio - 1. It
     finishes only if the fast task runs beside it; ahead 0 does not wait."""
 
-    family = "discrete"
     inputs = (In("u"),)
     outputs = (Out("y"),)
     ahead = Param("int", 0)
@@ -102,7 +99,6 @@ class WaitForFast(Block):
 class Gate(Block):
     """y = u; its first instance waits until FastMark opens the gate."""
 
-    family = "discrete"
     inputs = (In("u"),)
     outputs = (Out("y"),)
 
@@ -388,7 +384,6 @@ def test_thesis_graph_from_a_recording_single_equals_multi(tmp_path):
 class FailsAt(Block):
     """Raises at t >= `at` (a slow-group failure)."""
 
-    family = "discrete"
     inputs = (In("u"),)
     outputs = (Out("y"),)
     at = Param("float", 1.0)

@@ -70,7 +70,6 @@ CLOCK = VirtualTime()
 class SlowBlock(Block):
     """Sleeps `seconds` in output (an artificially slow block); notes its start times."""
 
-    family = "sinks"
     inputs = (In("u"),)
     seconds = Param("float", 0.0)
 
@@ -86,7 +85,6 @@ class VirtualWork(Block):
     """Takes `seconds` of virtual time in output (`long_seconds` at tick `long_at`); notes
     the virtual time each output starts."""
 
-    family = "sinks"
     inputs = (In("u"),)
     seconds = Param("float", 0.0)
     long_at = Param("int", -1)
@@ -104,7 +102,6 @@ class VirtualWork(Block):
 class SafeProbe(Block):
     """An actuator stand-in: notes safe() and stop() calls in order."""
 
-    family = "sinks"
     inputs = (In("u"),)
     fail = Param("bool", False)
 
@@ -312,7 +309,6 @@ from servolink.runtime.app.cli import main
 
 class ServoProbe(Block):
     '''An actuator stand-in: files its start, output (tick), safe and stop calls.'''
-    family = "sinks"
     inputs = (In("u"),)
 
     def start(self):

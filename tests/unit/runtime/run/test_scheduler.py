@@ -295,7 +295,6 @@ def test_failed_start_stops_what_started_and_a_run_happens_once(write_graph):
     class Recorder(Block):
         """Records its start and stop."""
 
-        family = "sinks"
         inputs = (In("u"),)
 
         def start(self):
@@ -310,7 +309,6 @@ def test_failed_start_stops_what_started_and_a_run_happens_once(write_graph):
     class Broken(Block):
         """Fails to start."""
 
-        family = "sinks"
         inputs = (In("u"),)
 
         def start(self):
