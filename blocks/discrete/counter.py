@@ -45,12 +45,6 @@ class Counter(Block):
     be connected. Events on reset/event follow reset_on/count_on as in CT-3: level or
     nonzero (input != 0), rising (negative -> zero or positive, or zero -> positive),
     falling (the mirror), either; the previous input is taken as 0 at k = 0.
-    Outputs: count c (int); wrap (bool), true on the sample whose count became 0 by
-    passing the limit (in clamped, also when the stored count exceeds a dropped limit),
-    never for a reset; hit (bool level), count == hit_value.
-    Inputs (all optional): limit, reset, event (required when count_on is not
-    free_running). Parameters: mode, bits, limit (tunable), variant, reset_on, count_on,
-    initial, hit_value (tunable).
     Sample time: inherited. Feedthrough: state: none (safe in any feedback loop);
     reset_feedthrough: reset, and event and limit when counting events; clamped: reset
     and limit.
@@ -60,10 +54,14 @@ class Counter(Block):
 
     inputs = (In("limit", "scalar", feedthrough=False, optional=True, doc="dynamic limit"),
               In("reset", "scalar", feedthrough=False, optional=True, doc="reset to initial"),
-              In("event", "scalar", feedthrough=False, optional=True, doc="count events"))
-    outputs = (Out("count", "scalar", initial=0, doc="the count"),
-               Out("wrap", "scalar", initial=False, doc="true on the sample it wrapped to 0"),
-               Out("hit", "scalar", initial=False, doc="count == hit_value"))
+              In("event", "scalar", feedthrough=False, optional=True,
+                 doc="count events; connected exactly when count_on is not free_running"))
+    outputs = (Out("count", "scalar", initial=0, doc="the count c (an int)"),
+               Out("wrap", "scalar", initial=False,
+                   doc="true (bool) on the sample the count became 0 by passing the limit "
+                       "(clamped: also when the stored count exceeds a lowered limit), "
+                       "never for a reset"),
+               Out("hit", "scalar", initial=False, doc="count == hit_value (a bool level)"))
     states = ("s", "wrapped", "prev_reset", "prev_event")
     mode = Param("choice", "limited", choices=("limited", "free_running"),
                  doc="limited: count 0..limit; free_running: count 0..2**bits-1")

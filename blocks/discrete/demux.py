@@ -7,15 +7,14 @@ class Demux(Block):
     """Split a vector into scalars: y1 = u[0], ..., yn = u[n-1], each a float.
 
     The input must have exactly `count` elements (a scalar is accepted when count is 1);
-    any other length at run time is an error naming the block. `count` is structural.
-    Ports: input u (a vector), outputs y1..yn (n = count). Sample time: inherited.
+    any other length at run time is an error naming the block. Sample time: inherited.
     Feedthrough: u.
 
         split: {type: Demux, params: {count: 3}}
     """
 
     inputs = (In("u", doc="vector of count elements"),)
-    count = Param("int", 2, min=1, doc="number of elements and outputs")
+    count = Param("int", 2, min=1, doc="number of elements and of outputs y1..yn")
 
     def check(self):
         self._ports = tuple(Out(f"y{i}", "scalar", doc=f"u[{i - 1}]")

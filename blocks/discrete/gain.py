@@ -5,8 +5,7 @@ from servolink.runtime.api.params import Param
 class Gain(Block):
     """Multiply the input by a gain: y = k * u.
 
-    Works elementwise on vectors and arrays. Sample time: inherited.
-    Feedthrough: u.
+    Works elementwise on vectors and arrays.
 
         gain: {type: Gain, params: {k: 2.5}}
     """

@@ -8,15 +8,14 @@ class Mux(Block):
 
     Each input is a scalar or a vector; vectors are spliced in whole, so Mux of 1.0 and
     [2, 3] is [1, 2, 3]. The output is a new numpy float array every tick. An input with
-    more than one dimension is an error. `count` is structural (not tunable).
-    Ports: inputs u1..un (n = count), output y. Sample time: inherited.
-    Feedthrough: every input.
+    more than one dimension is an error. Sample time: inherited. Feedthrough: every
+    input.
 
         pose: {type: Mux, params: {count: 3}}
     """
 
     outputs = (Out("y", "vector", doc="the inputs concatenated"),)
-    count = Param("int", 2, min=1, doc="number of inputs")
+    count = Param("int", 2, min=1, doc="number of inputs u1..un")
 
     def check(self):
         self._ports = tuple(In(f"u{i}", doc=f"element(s) {i}")

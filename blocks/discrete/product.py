@@ -33,15 +33,13 @@ class Product(Block):
     y = u1 / u2. It is evaluated left to right starting from the first term, a leading
     '/' meaning 1/u1 ("/*" gives (1/u1) * u2). Works elementwise on vectors and arrays
     (no matrix product). Division by zero follows IEEE: +-inf or nan, never an exception.
-    `ops` is structural (not tunable): it sets the number of ports.
-    Ports: inputs u1..un (n = len(ops)), output y. Sample time: inherited.
-    Feedthrough: every input.
+    Sample time: inherited. Feedthrough: every input.
 
         ratio: {type: Product, params: {ops: "*/"}}
     """
 
     outputs = (Out("y", doc="the product"),)
-    ops = Param("str", "**", doc="one '*' or '/' per input, for example \"*/\"")
+    ops = Param("str", "**", doc="one '*' or '/' per input u1..un, for example \"*/\"")
 
     def check(self):
         ops = self.ops

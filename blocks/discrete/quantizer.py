@@ -32,9 +32,7 @@ class Quantizer(Block):
     Python's round() and C99 nearbyint() in the default rounding mode. The operations are
     exactly u / q, then the rounding, then q * (rounded value), so generated C gives the
     same doubles. inf and nan pass through (inf * q keeps its sign). Elementwise on
-    vectors and arrays. interval is tunable, rounding is not.
-
-    Ports: input u, output y. Sample time: inherited. Feedthrough: u.
+    vectors and arrays.
 
         step: {type: Quantizer, params: {interval: 0.5}}
     """

@@ -10,9 +10,8 @@ _OPS = {"==": operator.eq, "!=": operator.ne, "<": operator.lt,
 class Relational(Block):
     """Compare two inputs: y = (a op b), op one of ==, !=, <, <=, >, >=.
 
-    The output is a bool (a bool array, elementwise, for array inputs). `op` is
-    structural (not tunable).
-    Ports: inputs a, b; output y. Sample time: inherited. Feedthrough: a and b.
+    The output is a bool (a bool array, elementwise, for array inputs).
+    Sample time: inherited. Feedthrough: a and b.
 
         too_far: {type: Relational, params: {op: ">="}}
     """

@@ -6,9 +6,8 @@ from servolink.runtime.api.params import Param
 class Saturation(Block):
     """Limit the input to [lower, upper]: y = min(max(u, lower), upper).
 
-    Works elementwise on vectors and arrays. lower and upper are tunable; -inf or inf
-    leaves that side open. lower > upper is an error.
-    Ports: input u, output y. Sample time: inherited. Feedthrough: u.
+    Works elementwise on vectors and arrays. lower > upper is an error.
+    Sample time: inherited. Feedthrough: u.
 
         limit: {type: Saturation, params: {lower: -0.5, upper: 0.5}}
     """

@@ -10,8 +10,7 @@ class Selector(Block):
 
     With one index the output is that element, a scalar; with several it is a new
     numpy array. Indices may repeat. An index past the end of u at run time is an error
-    naming the block. `indices` is structural (not tunable).
-    Ports: input u (a vector), output y. Sample time: inherited. Feedthrough: u.
+    naming the block. Sample time: inherited. Feedthrough: u.
 
         xy: {type: Selector, params: {indices: [0, 1]}}
     """

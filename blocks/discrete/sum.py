@@ -18,15 +18,13 @@ class Sum(Block):
     `signs` is a string of '+' and '-', one per input: "+-" gives y = u1 - u2, "++-"
     gives y = u1 + u2 - u3. It is evaluated left to right starting from the first signed
     term ("-+" gives (-u1) + u2; a single "-" gives -u1). Works elementwise on vectors
-    and arrays. `signs` is structural (not tunable): it sets the number of ports.
-    Ports: inputs u1..un (n = len(signs)), output y. Sample time: inherited.
-    Feedthrough: every input.
+    and arrays. Sample time: inherited. Feedthrough: every input.
 
         error: {type: Sum, params: {signs: "+-"}}
     """
 
     outputs = (Out("y", doc="the signed sum"),)
-    signs = Param("str", "++", doc="one '+' or '-' per input, for example \"+-\"")
+    signs = Param("str", "++", doc="one '+' or '-' per input u1..un, for example \"+-\"")
 
     def check(self):
         signs = self.signs

@@ -6,10 +6,9 @@ class Switch(Block):
     """Pass one of two inputs: y = on_true if criterion(ctrl) else on_false.
 
     criterion ">=": ctrl >= threshold; ">": ctrl > threshold; "nonzero": ctrl != 0
-    (threshold unused). ctrl is a scalar; on_true and on_false may be anything and are
-    passed through unchanged. threshold is tunable, criterion is not.
-    Ports: inputs on_true, ctrl, on_false (in that order, as Simulink's u1, u2, u3);
-    output y. Sample time: inherited. Feedthrough: all three inputs.
+    (threshold unused). on_true and on_false may be anything and are passed through
+    unchanged; the inputs are in the order of Simulink's u1, u2, u3.
+    Sample time: inherited. Feedthrough: all three inputs.
 
         pick: {type: Switch, params: {criterion: ">=", threshold: 0.5}}
     """

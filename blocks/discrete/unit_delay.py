@@ -6,7 +6,6 @@ class UnitDelay(Block):
     """Delay the input by one sample: y[k] = u[k-1], y[0] = initial.
 
     The output depends only on the state, so a UnitDelay breaks an algebraic loop.
-    Sample time: inherited. Feedthrough: none.
 
         delay: {type: UnitDelay, params: {initial: 0}}
     """
