@@ -29,6 +29,7 @@ from xml.sax.saxutils import quoteattr
 from servolink.runtime.api.errors import GraphError
 
 from ..build import compiler, example_main, run_compiler, write_sources
+from ..extract import extract
 from ..model_c import ModelCode, generate
 
 HERE = Path(__file__).resolve().parent
@@ -415,7 +416,6 @@ def write_zip(files: dict[str, bytes], path: str) -> None:
 def export_fmu(graph: str, subsystem: str, output: str | None = None, fmi: Any = 2,
                sources_only: bool = False, sets: dict[str, Any] | None = None) -> str:
     """Export subsystem instance `subsystem` of `graph` as an FMU; its path."""
-    from ..extract import extract
 
     fmi = _check_fmi(fmi)
     if not sources_only:
@@ -476,7 +476,6 @@ no fast-math: the results are then bit-identical to the servolink simulation.
 def export_c(graph: str, subsystem: str, folder: str,
              sets: dict[str, Any] | None = None) -> list[str]:
     """Write the model code, an example main.c, a Makefile and a README to `folder`."""
-    from ..extract import extract
 
     code = generate(extract(graph, subsystem, sets))
     if os.path.exists(folder) and not os.path.isdir(folder):

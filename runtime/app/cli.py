@@ -13,39 +13,11 @@ import sys
 from typing import Any
 
 from ..api.errors import GraphError
+from ..build.changes import parse_assignments
 from ..api.text import counted
 
 EXIT_USER_ERROR = 2
 EXIT_RUN_ERROR = 1
-
-
-def _parse_sets(items: list[str]) -> dict[str, Any]:
-    from ..build import yamldoc
-    sets: dict[str, Any] = {}
-    for item in items:
-        name, sep, text = item.partition("=")
-        name = name.strip()
-        if not sep or not name:
-            raise GraphError(f"--set '{item}' is not NAME=VALUE",
-                             hint="for example --set pid.P=2.5 or --set 'sat=[120, 255]'")
-        if not text.strip():
-            raise GraphError(f"--set {name}: the value is empty",
-                             hint="give a number, true/false, a string or a [list]")
-        try:
-            value = yamldoc.load_text(text, "--set")
-        except GraphError as exc:
-            raise GraphError(f"--set {name}: cannot read the value '{text}'",
-                             hint="give a number, true/false, a string or a [list]") from exc
-        sets[name] = _plain(value)
-    return sets
-
-
-def _plain(value: Any) -> Any:
-    if isinstance(value, list):
-        return [_plain(v) for v in value]
-    if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
-    return value
 
 
 def _parse_tune(text: str) -> tuple[str, int]:
@@ -84,7 +56,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.params:
         from ..tuning.params_file import load_params_file
     overrides = load_params_file(args.params) if args.params else {}
-    overrides.update(_parse_sets(args.set))  # --set wins over --params
+    overrides.update(parse_assignments(args.set))  # --set wins over --params
     if args.record or args.replay:  # the graph rewritten (runtime/recording.py)
         model, recording = _compile_recording(args, overrides)
     else:
@@ -183,7 +155,7 @@ def _run_realtime(sim: Any, steps: int | None, keep_series: bool,
 def _compile_recording(args: argparse.Namespace, overrides: dict[str, Any]) -> tuple[Any, Any]:
     """--record DIR inserts recorder taps, --replay DIR swaps the recorded sources for
     Replay blocks; both rewrite the flattened graph before it is compiled."""
-    from ..run import recording
+    from . import recording
     from ..build.compiler import compile_flat
     from ..build.flatten import flatten
 
@@ -202,7 +174,7 @@ def _compile_recording(args: argparse.Namespace, overrides: dict[str, Any]) -> t
 def _finish_recording(session: Any, sim: Any, model: Any) -> None:
     import os
 
-    from ..run.recording import SIGNALS
+    from .recording import SIGNALS
     from ..run.signal_log import default_signals, write_log
 
     keep = set(default_signals(model))
@@ -264,7 +236,7 @@ def cmd_check(args: argparse.Namespace) -> int:
     from ..build.compiler import compile_file
     from .report import describe
 
-    model = compile_file(args.graph, _parse_sets(args.set), args.target)
+    model = compile_file(args.graph, parse_assignments(args.set), args.target)
     print(describe(model))
     return 0
 
@@ -296,7 +268,7 @@ def cmd_draw(args: argparse.Namespace) -> int:
     from ..build.compiler import compile_file
     from .draw import render, to_dot
 
-    model = compile_file(args.graph, _parse_sets(args.set), args.target)
+    model = compile_file(args.graph, parse_assignments(args.set), args.target)
     dot = to_dot(model)
     out = args.output or os.path.splitext(os.path.basename(args.graph))[0] + ".dot"
     if out.endswith(".dot"):
@@ -312,7 +284,7 @@ def cmd_export_fmu(args: argparse.Namespace) -> int:
     from servolink.codegen.fmi import export_fmu
 
     out = export_fmu(args.graph, args.subsystem, args.output, fmi=args.fmi,
-                     sources_only=args.sources_only, sets=_parse_sets(args.set))
+                     sources_only=args.sources_only, sets=parse_assignments(args.set))
     print(f"wrote {out} (FMI {args.fmi}.0 co-simulation"
           f"{', sources only' if args.sources_only else ''})", file=sys.stderr)
     return 0
@@ -321,7 +293,7 @@ def cmd_export_fmu(args: argparse.Namespace) -> int:
 def cmd_export_c(args: argparse.Namespace) -> int:
     from servolink.codegen.fmi import export_c
 
-    files = export_c(args.graph, args.subsystem, args.output, sets=_parse_sets(args.set))
+    files = export_c(args.graph, args.subsystem, args.output, sets=parse_assignments(args.set))
     print(f"wrote {len(files)} files to {args.output} (build: make -C {args.output})",
           file=sys.stderr)
     return 0

@@ -17,6 +17,9 @@ from typing import Any
 
 import yaml
 
+from servolink.blocks.io.replay import (FORMAT, FRAME_PATTERN, MANIFEST, RecordTap, Replay,
+                                        read_manifest, source_folder)
+
 from ..api.errors import GraphError
 from ..build.flatten import FlatBlock, FlatGraph, Source
 from ..build.graph import Where
@@ -43,8 +46,6 @@ class Recording:
         self.types: dict[str, str] = {}
 
     def insert(self, flat: FlatGraph) -> None:
-        from servolink.blocks.io.replay import MANIFEST, RecordTap, source_folder
-
         sources = image_sources(flat)
         if not sources:
             raise GraphError("--record: the graph has no image source to record",
@@ -77,8 +78,6 @@ class Recording:
 
     def finish(self, base_period: Fraction, ticks: int) -> str:
         """Write each source's values.npz and recording.yaml; return the manifest's path."""
-        from servolink.blocks.io.replay import FORMAT, FRAME_PATTERN, MANIFEST, source_folder
-
         sources = {}
         for path, tap in self.taps.items():
             tap.write_values()
@@ -100,8 +99,6 @@ class Recording:
 
 def replay(flat: FlatGraph, folder: str) -> dict[str, Any]:
     """Swap every recorded source of `flat` for a Replay block; return the manifest."""
-    from servolink.blocks.io.replay import Replay, read_manifest
-
     manifest = read_manifest(folder)
     recorded = manifest["sources"]
     missing = [p for p in recorded if p not in flat.blocks]

@@ -15,6 +15,8 @@ from ..api import registry, sampletime
 from ..api.block import Block
 from ..api.errors import GraphError, suggest
 from .graph import BlockSpec, Endpoint, GraphSpec, Where
+from .changes import ParameterNames
+from .target import apply_profile
 from .workspace import Entry, Scope
 
 MAX_SUBSYSTEM_DEPTH = 32
@@ -88,29 +90,33 @@ class _Flattener:
         except GraphError as exc:
             raise exc.located(file, bspec.type_line or bspec.where.line, path) from None
         values: dict[str, Any] = {}
+        where: dict[str, Where] = {}  # where each value was written (its errors point there)
         flat = FlatBlock(path, bspec.where, None, None, bspec.where)  # type: ignore[arg-type]
         for pname, raw in bspec.params.items():
             line = bspec.params.value_line(pname)
-            decl = cls.params.get(pname)
-            if decl is None:
+            if pname not in cls.params:
                 raise GraphError(f"unknown parameter '{pname}' of {cls.type_name}", file=file,
                                  line=bspec.params.line_of(pname), path=path,
                                  hint=suggest(pname, cls.params, "one of the parameters"))
             value, deps = scope.evaluate(raw, file, line, path)
             flat.param_sources[pname] = (raw, scope, Where(file, line))
             flat.param_deps[pname] = deps
-            values[pname] = _validated(decl, value, file, line, path)
-        for pname, decl in cls.params.items():
+            values[pname], where[pname] = value, Where(file, line)
+        for pname in cls.params:
             full = f"{path}.{pname}"
             if full in self.overrides:
                 self.used_overrides.add(full)
-                values[pname] = _validated(decl, self.overrides[full], None, None,
-                                           f"--set {full}")
+                values[pname] = self.overrides[full]
+                where.pop(pname, None)
                 flat.param_deps[pname] = set()
         try:
-            flat.block = cls(path, values)
+            flat.block = cls(path, values)  # the one validation of every value
         except GraphError as exc:
-            raise exc.located(file, bspec.where.line, path) from None
+            if exc.param in values and exc.param not in where:  # from --set or --params
+                exc.path = f"--set {path}.{exc.param}"
+                raise exc from None
+            at = where.get(exc.param, bspec.where)
+            raise exc.located(at.file, at.line, path) from None
         if bspec.rate is not None:
             try:
                 flat.rate_decl = sampletime.parse(bspec.rate)
@@ -325,13 +331,6 @@ def _port(ports: tuple, name: str) -> Any:
     return next(p for p in ports if p.name == name)
 
 
-def _validated(decl: Any, value: Any, file: str, line: int | None, path: str) -> Any:
-    try:
-        return decl.validate(value)
-    except GraphError as exc:
-        raise exc.located(file, line, path) from None
-
-
 def flatten(path: str, overrides: dict[str, Any] | None = None,
             target: str | None = None) -> FlatGraph:
     """Read `path` and everything it uses into a FlatGraph; GraphError on any mistake.
@@ -339,7 +338,6 @@ def flatten(path: str, overrides: dict[str, Any] | None = None,
     flattener = _Flattener(overrides or {})
     top = flattener.spec(os.path.abspath(path))
     if target is not None:
-        from .target import apply_profile
         flattener.bound = apply_profile(top, target)
     scope = Scope("", top.file)
     for name, raw in top.parameters.items():
@@ -350,11 +348,9 @@ def flatten(path: str, overrides: dict[str, Any] | None = None,
     unused = set(flattener.overrides) - flattener.used_overrides
     if unused:
         name = sorted(unused)[0]
-        known = [f"{p}.{n}" for p, f in flattener.blocks.items() for n in f.block.params]
-        known += list(flattener.workspace)
-        raise GraphError(f"--set {name}: no such parameter", path=None,
-                         hint=suggest(name, known, "a block parameter 'block.param' or a "
-                                                   "workspace parameter"))
+        names = ParameterNames({p: f.block for p, f in flattener.blocks.items()},
+                               flattener.workspace)
+        raise names.unknown(name, f"--set {name}: no such parameter")
     base_rate = None
     if top.rate is not None:
         try:

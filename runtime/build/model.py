@@ -12,7 +12,8 @@ from fractions import Fraction
 from typing import Any
 
 from ..api.block import Block
-from ..api.errors import GraphError, suggest
+from ..api.errors import GraphError
+from .changes import ParameterNames
 from .graph import Where
 from ..api.sampletime import Rate, TickRate
 from .workspace import Entry
@@ -74,6 +75,7 @@ class Model:
 
     def __post_init__(self) -> None:
         self.by_path = {cb.path: cb for cb in self.blocks}
+        self.names = ParameterNames({cb.path: cb.block for cb in self.blocks}, self.workspace)
 
     # -- description ----------------------------------------------------------------
     def rate_of_task(self, task: TickRate) -> str:
@@ -124,8 +126,9 @@ class Model:
         plan = ChangePlan()
         requested: dict[CompiledBlock, dict[str, Any]] = {}  # validated once, below
         for name, value in changes.items():
-            if name in self.workspace:
-                entry = self.workspace[name]
+            ref = self.names.lookup(name)
+            if ref.is_workspace:
+                entry = ref.entry
                 culprit = self.workspace_tunable(entry)
                 if require_tunable and culprit:
                     raise GraphError(f"workspace parameter '{name}' is not tunable",
@@ -133,14 +136,7 @@ class Model:
                                                      "with a restart")
                 plan.workspace[entry] = value
                 continue
-            path, _, pname = name.rpartition(".")
-            cb = self.by_path.get(path)
-            if cb is None or pname not in cb.block.params:
-                known = [f"{b.path}.{p}" for b in self.blocks for p in b.block.params]
-                raise GraphError(f"no parameter '{name}'", path=name,
-                                 hint=suggest(name, known + list(self.workspace),
-                                              "'block.param' or a workspace parameter"))
-            decl = cb.block.params[pname]
+            cb, pname, decl = self.by_path[ref.path], ref.param, ref.decl
             if require_tunable and not decl.tunable:
                 raise GraphError(f"parameter '{pname}' is not tunable", path=cb.path,
                                  hint="it changes the block's structure; set it in the graph "

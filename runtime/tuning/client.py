@@ -15,6 +15,7 @@ import urllib.parse
 from typing import Any, TextIO
 
 from ..api.errors import GraphError, suggest
+from ..build.changes import parse_assignments
 from . import INSTALL_HINT
 
 TIMEOUT_S = 10.0
@@ -170,13 +171,7 @@ def cmd_get(client: Client, names: list[str], out: TextIO) -> int:
 
 
 def cmd_set(client: Client, items: list[str], out: TextIO) -> int:
-    from ..app.cli import _parse_sets
-
-    try:
-        values = _parse_sets(items)
-    except GraphError as exc:  # its words are --set's
-        raise GraphError(exc.message.replace("--set ", "set ", 1),
-                         hint=(exc.hint or "").replace("--set ", "")) from None
+    values = parse_assignments(items, option="set")
     reply = client.set(values)
     print(f"applied at tick {reply.get('tick')} (version {reply.get('version')})", file=out)
     return 0

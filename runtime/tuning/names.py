@@ -8,7 +8,7 @@ from __future__ import annotations
 from typing import Any
 
 from ..build.model import Model
-from ..api.errors import suggest
+from ..api.errors import GraphError, suggest
 from .replies import ApiError
 
 
@@ -26,15 +26,13 @@ class Names:
         if not isinstance(name, str) or len(name) > 200:
             raise ApiError(400, "a parameter name must be a string of at most 200 "
                                 "characters", hint="'block.param' or a workspace name")
-        if name in self.model.workspace:
-            return ("workspace", self.model.workspace[name])
-        found = self.block_params.get(name)
-        if found is None:
-            raise ApiError(404, f"no parameter '{name}'", name=name,
-                           hint=suggest(name, list(self.block_params) +
-                                        list(self.model.workspace),
-                                        "'block.param' or a workspace parameter"))
-        return ("block",) + found
+        try:
+            ref = self.model.names.lookup(name)  # the one resolution of a name
+        except GraphError as exc:
+            raise ApiError(404, exc.message, name=name, hint=exc.hint) from None
+        if ref.is_workspace:
+            return ("workspace", ref.entry)
+        return ("block",) + self.block_params[name]
 
     @staticmethod
     def current(found: tuple) -> Any:

@@ -38,7 +38,7 @@ import yaml
 
 from ..build import yamldoc
 from ..build.compiler import compile_file
-from ..api.errors import GraphError, suggest
+from ..api.errors import GraphError
 from ..build.workspace import NAME_IN_TEXT
 from .yaml_values import flow, plain, same
 
@@ -226,11 +226,6 @@ class _Editor:
 
 
 # -- saving -----------------------------------------------------------------------------
-def _known(model) -> list[str]:
-    return [f"{cb.path}.{p}" for cb in model.blocks for p in cb.block.params] + \
-        list(model.workspace)
-
-
 def _entry_value(entry) -> Any:
     """A workspace entry's value; entries no block uses are never evaluated by the
     compiler (their .value is None), so evaluate them here, without changing them."""
@@ -247,14 +242,11 @@ def _current(model, name: str) -> Any:
 
 
 def _check_name(model, name: str) -> None:
-    if name in model.workspace:
-        return
-    path, _, pname = name.rpartition(".")
-    cb = model.by_path.get(path)
-    if cb is None or pname not in cb.block.params:
-        raise GraphError(f"no parameter '{name}' in {yamldoc.shown_path(model.file)}",
-                         hint=suggest(name, _known(model),
-                                                 "'block.param' or a workspace parameter"))
+    try:
+        model.names.lookup(name)
+    except GraphError as exc:
+        raise GraphError(f"{exc.message} in {yamldoc.shown_path(model.file)}",
+                         hint=exc.hint) from None
 
 
 def _plan(editor: _Editor, base, name: str, old: Any, new: Any) -> None:
