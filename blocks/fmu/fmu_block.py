@@ -73,26 +73,16 @@ class FMU(Block):
     time starts at the block's first sample hit (its rate's offset) and advances by Ts
     per tick. Before the first tick the outputs read the variables' start values.
 
-    Params:
-      file          path of the .fmu (relative to the current directory)
-      parameters    {variable name: value}: parameters (causality parameter) set after
-                    instantiation, before initialization (fixed and tunable ones).
-                    Tunable while running: a changed value of a variable with
-                    variability tunable is set at the next communication point (between
-                    two ticks, before the next doStep); changing a fixed one is refused
-                    when the change is requested. Unknown names are errors that suggest
-                    the nearest parameter name.
-      step          communication step h in s (0: the block's period)
-      input_vars, output_vars   variable names to use as ports, in port order (empty:
-                    all inputs / outputs of the model description)
-      logging       turn on the FMU's debug logging and print its messages
+    `parameters` sets variables of causality parameter, fixed and tunable ones, after
+    instantiation and before initialization. While running, a changed value of a variable
+    with variability tunable is set at the next communication point (between two ticks,
+    before the next doStep); changing a fixed one is refused when the change is requested.
+    Unknown names are errors that suggest the nearest parameter name.
 
     The FMU is extracted into a temporary folder and instantiated at start; stop()
     terminates and frees it and removes the folder. Errors name the block: a missing
     file, a file that is not an FMU, a model-exchange-only FMU, an unknown variable, a
     failing FMI call (with the time and the FMU's last log messages).
-
-    Sample time: inherited. Feedthrough: every input.
 
         controller: {type: FMU, rate: 0.05, params: {file: out/pan_controller.fmu,
                      parameters: {pid.P: 0.3}}}
@@ -100,7 +90,7 @@ class FMU(Block):
 
     states = ("steps_done",)
 
-    file = Param("str", doc="path of the .fmu file")
+    file = Param("str", doc="path of the .fmu file (relative to the current directory)")
     parameters = Param("mapping", {}, tunable=True, items=Param("union", options=(
                            Param("bool"), Param("int"), Param("float", allow_inf=True),
                            Param("str"))),

@@ -58,16 +58,13 @@ class SyntheticStereo(Block):
     line_time) + phase) (banding: a rolling shutter reads row v at t + v line_time; without
     banding the whole frame has g(0, t)); Gaussian blur of blur_sigma_px; additive white
     Gaussian sensor noise of noise_std DN (a random window, per frame and camera, of a seeded
-    precomputed noise bank); rounding to uint8. Noise and clutter are reproducible from seed.
+    precomputed noise bank); rounding to uint8. Noise and clutter are reproducible from seed:
+    a frame's noise depends only on the seed and the frame index (the block has no state).
 
     Background: plain (background_color) or clutter: a seeded procedural scene at infinity
     (gradient, rectangles, gradient panels, discs, grey texture) whose hues stay within
     80-220 degrees (OpenCV 40-110), so neither it nor any blend of it, blurred or noisy,
     passes a red threshold. Being at infinity it has no disparity; it moves with the pan.
-
-    Rig imperfections of the right camera: focal_ratio_right (f_r = f focal_ratio_right),
-    vertical_offset_px (its principal point lower by that many rows: v_r - v_l), roll_deg
-    (its image rotated counter-clockwise by that angle about the principal point).
 
     Objects: a list of {color: name or [b, g, r], radius_m, position_m: [x, y, z]} or, in
     place of position_m, trajectory: {center_m: [x, y, z], amplitude_m: [ax, ay, az],
@@ -75,12 +72,8 @@ class SyntheticStereo(Block):
     + p)) or trajectory: {waypoints: [[t, x, y, z], ...], loop: false} (linear between
     waypoints, held after the last, or repeated with loop).
 
-    Ports: inputs pan_left, pan_right (optional, rad, default 0; feedthrough: the frame
-    shows this tick's pan). Outputs left, right (uint8 H x W x 3 BGR, a fresh array every
-    frame), truth (float64 (N, 3), object centres in the rig frame, m, at this tick's time),
-    visible (bool (N,): the ball is in front of and at least partly inside both images).
-    Sample time: inherited; the frame rate is the block's rate (frame_rate_hz, if given,
-    is checked against it). No state: noise comes from (seed, frame index).
+    The frame rate is the block's rate; each frame shows this tick's pan angles and truth
+    is at this tick's time.
 
         rig:
           type: SyntheticStereo
@@ -102,12 +95,15 @@ class SyntheticStereo(Block):
            doc="right camera pan, rad, positive toward +y (left)"),
     )
     outputs = (
-        Out("left", "image", initial=None, doc="left image, uint8 H x W x 3 BGR"),
-        Out("right", "image", initial=None, doc="right image, uint8 H x W x 3 BGR"),
+        Out("left", "image", initial=None,
+            doc="left image, uint8 H x W x 3 BGR (a fresh array every frame)"),
+        Out("right", "image", initial=None,
+            doc="right image, uint8 H x W x 3 BGR (a fresh array every frame)"),
         Out("truth", "array", initial=np.zeros((0, 3)),
-            doc="(N, 3) object centres [x, y, z] in the rig frame, m"),
+            doc="(N, 3) float64 object centres [x, y, z] in the rig frame, m"),
         Out("visible", "vector", initial=np.zeros(0, bool),
-            doc="(N,) ball in front of and partly inside both images"),
+            doc="(N,) bool: the ball is in front of and at least partly inside both "
+                "images"),
     )
     resolution = Param("vector", [320, 240], length=2, integer=True, min=8, max=16384,
                        units="px", doc="image size [W, H]")
@@ -140,7 +136,8 @@ class SyntheticStereo(Block):
     seed = Param("int", 0, min=0, doc="seed of the clutter and the noise")
     focal_ratio_right = Param("float", 1.0, min=0.5, max=2.0, doc="right focal length / left")
     vertical_offset_px = Param("float", 0.0, units="px",
-                               doc="right principal point offset, rows (v_r - v_l)")
+                               doc="right principal point offset, rows (v_r - v_l; "
+                                   "positive: lower)")
     roll_deg = Param("float", 0.0, min=-45.0, max=45.0, units="deg",
                      doc="right image rotation about its principal point, counter-clockwise")
 

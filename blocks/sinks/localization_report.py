@@ -24,15 +24,14 @@ class LocalizationReport(Block):
     With `csv`, the same table is written to a file (replacing any older one), also when
     nothing was detected.
     Positions are in the rig frame (x forward, y left, z up), metres.
-    Ports: estimates xyz (K x 3, NaN rows ignored), valid (K, optional), truth (N x 3).
-    Sample time: inherited. Feedthrough: all.
 
         report: {type: LocalizationReport, params: {csv: out/localization.csv}}
     """
 
-    inputs = (In("xyz", "array", doc="estimated positions, one row per object"),
-              In("truth", "array", doc="true positions, one row per object"),
-              In("valid", "array", optional=True, doc="which rows of xyz are valid"))
+    inputs = (In("xyz", "array", doc="estimated positions, K x 3, one row per object "
+                                      "(NaN rows ignored)"),
+              In("truth", "array", doc="true positions, N x 3, one row per object"),
+              In("valid", "array", optional=True, doc="which rows of xyz are valid (K)"))
     states = ("sums", "found", "frames")
     gate_ratio = Param("float", 0.25, min=0, strict_min=True,
                        doc="largest accepted distance, as a fraction of the true range")

@@ -10,9 +10,8 @@ class Print(Block):
 
     time is the exact simulation time in seconds (shortest repr, e.g. 0.3). `format` is a
     Python format spec (".4f", "8.3e", "+.2g"...) applied to a scalar, and to each element
-    of a float array; empty prints str(value). `label` defaults to the block path.
-    Both are structural. For debugging: printing is slow, keep it off fast rates.
-    Ports: input u. Sample time: inherited. Feedthrough: u.
+    of a float array; empty prints str(value). For debugging: printing is slow, keep it
+    off fast rates.
 
         show: {type: Print, params: {label: error, format: ".4f"}}
     """

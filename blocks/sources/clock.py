@@ -4,8 +4,8 @@ from servolink.runtime.api.block import Block, Out
 class Clock(Block):
     """The simulation time: y = t, the exact time of the tick in seconds.
 
-    Ports: output y (a float, s). Parameters: none. Sample time: inherited (the model's
-    base rate unless `rate:` is given). Feedthrough: no inputs.
+    Having no input to inherit a rate from, it runs at the model's base rate unless
+    `rate:` is given.
 
         clock: {type: Clock}
     """

@@ -5,8 +5,8 @@ from servolink.runtime.api.params import Param
 class Constant(Block):
     """Output a constant value.
 
-    Sample time: constant by default (computed at start and again whenever a parameter
-    is tuned); give `rate:` to make it periodic. Feedthrough: no inputs.
+    As a constant-rate block its output is computed at start and again whenever a
+    parameter is tuned; give `rate:` to make it periodic.
 
         setpoint: {type: Constant, params: {value: 1.0}}
     """

@@ -7,10 +7,8 @@ from servolink.runtime.api.params import Param
 class Sine(Block):
     """A sine wave of time: y = amplitude * sin(frequency * t + phase) + bias.
 
-    t is the exact simulation time of the tick (self.time). Parameters: amplitude, bias,
-    frequency (rad/s), phase (rad), all tunable.
-    Ports: output y (a float). Sample time: inherited (the model's base rate unless
-    `rate:` is given). Feedthrough: no inputs.
+    t is the exact simulation time of the tick (self.time). Having no input to inherit a
+    rate from, it runs at the model's base rate unless `rate:` is given.
 
         wave: {type: Sine, params: {amplitude: 2.0, frequency: 6.283185307179586}}
     """

@@ -6,10 +6,8 @@ class Step(Block):
     """A step: y = initial while t < step_time, else final.
 
     t is the exact simulation time of the tick (self.time), so a step at 0.3 s with a
-    0.1 s period switches at tick 3. Parameters: step_time (s), initial, final (numbers or
-    lists of numbers), all tunable.
-    Ports: output y. Sample time: inherited (the model's base rate unless `rate:` is
-    given). Feedthrough: no inputs.
+    0.1 s period switches at tick 3. Having no input to inherit a rate from, it runs at
+    the model's base rate unless `rate:` is given.
 
         start: {type: Step, params: {step_time: 1.0, initial: 0, final: 1}}
     """

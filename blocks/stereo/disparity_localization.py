@@ -45,12 +45,7 @@ class DisparityLocalization(Block):
     15 cm, 0.007 % at 2.33 m). With object_radius_m = R > 0 the depth is corrected,
     x = (x' + sqrt(x'^2 + 4 R^2)) / 2, y and z kept.
 
-    Ports: inputs left_centroids, right_centroids (float (M, 2), rows [u, v] in px: the
-    BlobAnalysis centroids), left_areas, right_areas (optional, float (M,)). One output row
-    per left blob, in the left blob order: xyz (float64 (K, 3), m, NaN rows where invalid),
-    disparity (float64 (K,), px, NaN where no right blob is paired), valid (bool (K,)),
-    right_index (int (K,), the paired right blob or -1), count (int, the valid rows).
-    Sample time: inherited. Feedthrough: all inputs. No state.
+    The outputs have one row per left blob (K = M), in the left blob order.
 
         locate:
           type: DisparityLocalization
@@ -59,15 +54,18 @@ class DisparityLocalization(Block):
     """
 
     inputs = (
-        In("left_centroids", "array", doc="left blob centroids, (M, 2) rows [u, v] px"),
-        In("right_centroids", "array", doc="right blob centroids, (N, 2) rows [u, v] px"),
+        In("left_centroids", "array",
+           doc="left blob centroids (BlobAnalysis's), (M, 2) rows [u, v] px"),
+        In("right_centroids", "array",
+           doc="right blob centroids (BlobAnalysis's), (N, 2) rows [u, v] px"),
         In("left_areas", "vector", optional=True, doc="left blob areas (M,), px"),
         In("right_areas", "vector", optional=True, doc="right blob areas (N,), px"),
     )
     outputs = (
         Out("xyz", "array", initial=np.zeros((0, 3)),
             doc="(K, 3) [x, y, z] in the rig frame, m; NaN rows where invalid"),
-        Out("disparity", "vector", initial=np.zeros(0), doc="(K,) u_l - u_r, px"),
+        Out("disparity", "vector", initial=np.zeros(0),
+            doc="(K,) u_l - u_r, px; NaN where no right blob is paired"),
         Out("count", "scalar", initial=0, doc="number of valid rows"),
         Out("valid", "vector", initial=np.zeros(0, bool), doc="(K,) true where triangulated"),
         Out("right_index", "vector", initial=np.zeros(0, int),
