@@ -49,28 +49,27 @@ class BlobAnalysis(Block):
     bounding box only; 4-connectivity (or very many blobs, or method: labels) labels the
     image with cv2.connectedComponentsWithStats. Both give identical results.
 
-    Ports: inputs `mask` (uint8 H x W, nonzero = object), `weight` (optional, float32
-    H x W in [0, 1]); outputs count (int, rows reported), centroids (float64 M x 2 rows
-    [u, v]), areas (float64 M, px^2), bboxes (int32 M x 4), diameters_sq (float64 M,
-    px^2), major_axes, minor_axes (float64 M, px), orientations (float64 M, rad).
-    Parameters: all tunable except method.
     Sample time: inherited. Feedthrough: mask, weight.
 
         blobs: {type: BlobAnalysis, params: {min_area: 4, max_blobs: 10, order: column_major}}
     """
 
-    inputs = (In("mask", kind="image", doc="uint8 mask, nonzero = object"),
+    inputs = (In("mask", kind="image", doc="uint8 H x W mask, nonzero = object"),
               In("weight", kind="image", optional=True, default=None,
-                 doc="float32 soft weight in [0, 1] for sub-pixel centroids"))
-    outputs = (Out("count", kind="scalar", initial=0, doc="number of blobs reported"),
-               Out("centroids", kind="array", initial=_EMPTY2, doc="M x 2 [u, v] px"),
-               Out("areas", kind="vector", initial=_EMPTY, doc="M pixel counts (or sum of weight)"),
+                 doc="float32 H x W soft weight in [0, 1] for sub-pixel centroids"))
+    outputs = (Out("count", kind="scalar", initial=0, doc="number of blobs reported (int)"),
+               Out("centroids", kind="array", initial=_EMPTY2, doc="M x 2 float64 [u, v] px"),
+               Out("areas", kind="vector", initial=_EMPTY,
+                   doc="M float64 pixel counts (or sum of weight), px^2"),
                Out("bboxes", kind="array", initial=_EMPTY4, doc="M x 4 int32 [x, y, w, h]"),
-               Out("diameters_sq", kind="vector", initial=_EMPTY, doc="M values 4 A / pi"),
-               Out("major_axes", kind="vector", initial=_EMPTY, doc="M ellipse major axes, px"),
-               Out("minor_axes", kind="vector", initial=_EMPTY, doc="M ellipse minor axes, px"),
+               Out("diameters_sq", kind="vector", initial=_EMPTY,
+                   doc="M float64 values 4 A / pi, px^2"),
+               Out("major_axes", kind="vector", initial=_EMPTY,
+                   doc="M float64 ellipse major axes, px"),
+               Out("minor_axes", kind="vector", initial=_EMPTY,
+                   doc="M float64 ellipse minor axes, px"),
                Out("orientations", kind="vector", initial=_EMPTY,
-                   doc="M major-axis angles, rad, counter-clockwise from +u"))
+                   doc="M float64 major-axis angles, rad, counter-clockwise from +u"))
     min_area = Param("float", 0.0, min=0.0, units="px^2", tunable=True,
                      doc="smallest area kept (pixel count)")
     max_area = Param("float", math.inf, min=0.0, units="px^2", tunable=True,

@@ -17,19 +17,19 @@ class Blur(Block):
     Borders: mirrored without repeating the edge pixel (OpenCV BORDER_REFLECT_101) for
     gaussian and box, replicated for median. uint8 results are rounded.
 
-    Ports: input `image` (H x W or H x W x C), output `image` (same shape and dtype, a
-    buffer reused from tick to tick). Parameters (all tunable): kind, ksize (px, odd
-    for gaussian and median), sigma (px).
+    The output is a buffer reused from tick to tick.
     Sample time: inherited. Feedthrough: image.
 
         smooth: {type: Blur, params: {kind: gaussian, ksize: 5, sigma: 1.2}}
     """
 
-    inputs = (In("image", kind="image", doc="image"),)
-    outputs = (Out("image", kind="image", initial=None, doc="smoothed image"),)
+    inputs = (In("image", kind="image", doc="image, H x W or H x W x C"),)
+    outputs = (Out("image", kind="image", initial=None,
+                   doc="smoothed image, same shape and dtype"),)
     kind = Param("choice", "gaussian", choices=("gaussian", "box", "median"), tunable=True,
                  doc="filter")
-    ksize = Param("int", 3, min=1, max=255, units="px", tunable=True, doc="window side")
+    ksize = Param("int", 3, min=1, max=255, units="px", tunable=True,
+                 doc="window side (odd for gaussian and median)")
     sigma = Param("float", 0.0, min=0.0, units="px", tunable=True,
                   doc="Gaussian standard deviation (0: from ksize)")
 

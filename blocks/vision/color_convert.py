@@ -30,16 +30,17 @@ class ColorConvert(Block):
     0..1). Channel order matters: BGR is the engine's colour order; RGB2* serve
     images that come in RGB (MATLAB order), where a swapped order turns red into blue.
 
-    Ports: input `image` (H x W x 3, or H x W for GRAY2BGR), output `image` (H x W x 3, or
-    H x W for *2GRAY), same dtype. The output is a buffer reused from tick to tick.
-    Parameter: `conversion` (not tunable: it can change the output shape).
+    The output is a buffer reused from tick to tick. `conversion` cannot be tuned: it can
+    change the output shape.
     Sample time: inherited. Feedthrough: image.
 
         hsv: {type: ColorConvert, params: {conversion: BGR2HSV}}
     """
 
-    inputs = (In("image", kind="image", doc="colour image (BGR unless the conversion says)"),)
-    outputs = (Out("image", kind="image", initial=None, doc="converted image"),)
+    inputs = (In("image", kind="image", doc="colour image (BGR unless the conversion says), "
+                                            "H x W x 3 (H x W for GRAY2BGR)"),)
+    outputs = (Out("image", kind="image", initial=None,
+                   doc="converted image, same dtype, H x W x 3 (H x W for *2GRAY)"),)
     conversion = Param("choice", "BGR2HSV", choices=tuple(CONVERSIONS),
                        doc="source2destination colour space, OpenCV naming")
 

@@ -68,17 +68,12 @@ class DrawOverlay(Block):
     position; otherwise every row does. Markers, boxes and circles are drawn for every row.
     The input image is never modified.
 
-    Ports: inputs `image` (uint8 H x W x 3 BGR), `centroids` (M x 2), optional `xyz`
-    (M x 3 m), `bboxes` (M x 4), `diameters_sq` (M, px^2), `index` (int or None);
-    output `image` (uint8 H x W x 3). Parameters (all tunable): color (BGR 0..255),
-    thickness (px), font_scale (OpenCV Hershey simplex scale), label, draw_markers,
-    draw_boxes, draw_circles.
     Sample time: inherited. Feedthrough: all inputs.
 
         overlay: {type: DrawOverlay, params: {color: [0, 255, 0], label: "Z {z_cm:.1f} cm"}}
     """
 
-    inputs = (In("image", kind="image", doc="BGR image to draw on (copied)"),
+    inputs = (In("image", kind="image", doc="uint8 H x W x 3 BGR image to draw on (copied)"),
               In("centroids", kind="array", doc="M x 2 [u, v] px"),
               In("xyz", kind="array", optional=True, default=None,
                  doc="M x 3 positions, m (NaN rows invalid)"),
@@ -86,8 +81,9 @@ class DrawOverlay(Block):
               In("diameters_sq", kind="vector", optional=True, default=None,
                  doc="M equivalent diameters squared, px^2"),
               In("index", kind="scalar", optional=True, default=None,
-                 doc="the one row to label (0-based), or None"))
-    outputs = (Out("image", kind="image", initial=None, doc="annotated copy of the image"),)
+                 doc="the one row to label (0-based, an int), or None"))
+    outputs = (Out("image", kind="image", initial=None,
+                   doc="annotated copy of the image, uint8 H x W x 3"),)
     color = Param("vector", [0, 255, 0], length=3, min=0, max=255, tunable=True,
                   doc="BGR colour of everything drawn")
     thickness = Param("int", 1, min=1, max=50, units="px", tunable=True, doc="line thickness")

@@ -43,18 +43,16 @@ class HSVThreshold(Block):
     cv2.inRange (faster than one 3-channel inRange per hue band, or a LUT, as measured);
     the hue gate is shared by mask and weight.
 
-    Ports: input `image` (HSV uint8 H x W x 3); outputs `mask` (uint8 H x W, 0/255) and
-    `weight` (float32 H x W, or None). Outputs are buffers reused from tick to tick.
-    Parameters: hue, sat, val, chroma_full tunable; scale, soft_weight not.
+    Outputs are buffers reused from tick to tick.
     Sample time: inherited. Feedthrough: image.
 
         red: {type: HSVThreshold, params: {hue: [[0, 10], [170, 180]], val: [70, 255]}}
     """
 
-    inputs = (In("image", kind="image", doc="HSV image, OpenCV 8-bit scale"),)
-    outputs = (Out("mask", kind="image", initial=None, doc="uint8 0/255 mask"),
+    inputs = (In("image", kind="image", doc="HSV image, uint8 H x W x 3, OpenCV 8-bit scale"),)
+    outputs = (Out("mask", kind="image", initial=None, doc="uint8 H x W 0/255 mask"),
                Out("weight", kind="image", initial=None,
-                   doc="float32 soft membership in [0, 1] (None unless soft_weight)"))
+                   doc="float32 H x W soft membership in [0, 1] (None unless soft_weight)"))
     scale = Param("choice", "opencv8", choices=tuple(_FULL),
                   doc="scale of hue/sat/val: opencv8 (H 0..180, S, V 0..255) or unit ([0, 1])")
     hue = Param("pairs", [[0, 10], [170, 180]], wrap=True, tunable=True, min=0, display="hue",

@@ -28,16 +28,16 @@ class Morphology(Block):
     centre is n // 2 (0-based), one pixel from MATLAB's floor((n + 1) / 2) (MO-6): use odd
     sizes for MATLAB-identical results. An empty `ops` list passes the input through.
 
-    Ports: input `mask` (uint8 H x W, 0/255; any 2-D image works), output `mask` (same
-    shape and dtype, a buffer reused from tick to tick). Parameters (all tunable; the
-    element is rebuilt when kernel or shape changes): ops, kernel (px), shape.
+    The output is a buffer reused from tick to tick; the element is rebuilt when kernel or
+    shape is tuned.
     Sample time: inherited. Feedthrough: mask.
 
         clean: {type: Morphology, params: {ops: [close, open], kernel: [3, 3], shape: rect}}
     """
 
-    inputs = (In("mask", kind="image", doc="uint8 0/255 mask"),)
-    outputs = (Out("mask", kind="image", initial=None, doc="the mask after the ops"),)
+    inputs = (In("mask", kind="image", doc="uint8 H x W 0/255 mask (any 2-D image works)"),)
+    outputs = (Out("mask", kind="image", initial=None,
+                   doc="the mask after the ops, same shape and dtype"),)
     ops = Param("union", ["close", "open"], tunable=True,
                 options=(Param("list", items=Param("choice", choices=tuple(OPS))),
                          Param("choice", choices=tuple(OPS))),

@@ -19,14 +19,13 @@ class Resize(Block):
     area averaging: best for shrinking), cubic, lanczos (OpenCV's INTER_*). Pixel centres
     map as OpenCV does: u_out = (u_in + 0.5) * W_out / W_in - 0.5.
 
-    Ports: input `image` (any H x W or H x W x C image), output `image` (a buffer reused
-    from tick to tick). Parameters: width, height (px), scale, interpolation (all tunable).
+    The output is a buffer reused from tick to tick.
     Sample time: inherited. Feedthrough: image.
 
         half: {type: Resize, params: {scale: 0.5, interpolation: area}}
     """
 
-    inputs = (In("image", kind="image", doc="image"),)
+    inputs = (In("image", kind="image", doc="any H x W or H x W x C image"),)
     outputs = (Out("image", kind="image", initial=None, doc="resized image"),)
     width = Param("int", 0, min=0, units="px", tunable=True, doc="output width (0: see doc)")
     height = Param("int", 0, min=0, units="px", tunable=True, doc="output height (0: see doc)")
