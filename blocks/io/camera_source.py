@@ -33,15 +33,12 @@ class CameraSource(CameraBlock):
     timeout)` blocks until a frame newer than the last output arrives (see
     docs/cameras.md).
 
-    Ports: outputs image (BGR uint8 H x W x 3), timestamp (s, time.monotonic() of the
-    grab), stale (bool), age_s (s). Sample time: inherited. Feedthrough: no inputs.
-
         cam: {type: CameraSource, params: {device: /dev/v4l/by-id/usb-046d_C270-video-index0,
                                            resolution: [320, 240], fps: 30}}
     """
 
     abstract = False
-    outputs = (Out("image", "image", initial=None, doc="the latest frame, BGR uint8"),
+    outputs = (Out("image", "image", initial=None, doc="the latest frame, BGR uint8 H x W x 3"),
                Out("timestamp", "scalar", initial=0.0,
                    doc="time.monotonic() of the frame's grab, s"),
                Out("stale", "scalar", initial=True, doc="the frame is older than "

@@ -29,10 +29,8 @@ class ImageSequence(Block):
     When the frames run out, `at_end: stop` ends the run cleanly (EndOfRun: a sequence of
     5 pairs runs exactly 5 ticks), `at_end: loop` starts again at `first`.
 
-    Ports: outputs left, right (BGR uint8 H x W x 3) and index (the frame number n of the
-    pair, an int). Parameters: folder (relative paths are relative to the current
-    directory), layout, left_pattern, right_pattern, pattern, first (the
-    number of the first frame; `start` would clash with the block's start() hook), at_end.
+    The first frame number is `first`, not `start`, which would clash with the block's
+    start() hook.
     Sample time: inherited (the graph's `rate:` unless the block has its own `rate:`):
     one pair per sample hit, whatever the recording's frame rate was.
     Feedthrough: no inputs.
@@ -44,7 +42,8 @@ class ImageSequence(Block):
                Out("right", "image", initial=None, doc="right image, BGR uint8 H x W x 3"),
                Out("index", "scalar", initial=0, doc="frame number n of this pair (int)"))
     states = ("_position",)
-    folder = Param("str", doc="folder holding the numbered images")
+    folder = Param("str", doc="folder holding the numbered images (relative to the current "
+                               "directory)")
     layout = Param("choice", "two_files", choices=("two_files", "side_by_side"),
                    doc="two_files: a left and a right file per frame; side_by_side: one "
                        "file per frame, left half | right half")

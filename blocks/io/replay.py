@@ -161,9 +161,8 @@ class Replay(Block):
     naming it. The block's period must be the recorded one (tick for tick). After the last
     recorded hit the run ends cleanly (EndOfRun): a 20-tick recording replays 20 ticks.
 
-    Ports: the recorded source's outputs (for example left, right, truth, visible of a
-    SyntheticStereo). Parameters: folder (the recording), source (the recorded block's
-    path in it). Sample time: inherited. Feedthrough: no inputs.
+    Its outputs are the recorded source's (for example left, right, truth, visible of a
+    SyntheticStereo).
 
         rig: {type: Replay, params: {folder: recordings/run1, source: rig}}
     """

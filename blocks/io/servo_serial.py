@@ -37,10 +37,6 @@ class ServoSerial(SerialBlock):
     (Block.safe, before any stop), safe_angle_deg (when given) is sent (limits and
     quantization applied, no rate limit) and written before the port closes.
 
-    Ports: input angle_deg (degrees; a number, or a vector for several channels); outputs
-    sent_deg (the command after limits, rate limit and quantization), link_up (bool).
-    Sample time: inherited. Feedthrough: angle_deg.
-
         pan: {type: ServoSerial, params: {port: /dev/ttyACM0, protocol: firmata,
               channel: [9, 10], min_deg: 20, max_deg: 160, max_rate_deg_s: 120,
               safe_angle_deg: 90}}
@@ -49,7 +45,7 @@ class ServoSerial(SerialBlock):
     """
 
     abstract = False
-    inputs = (In("angle_deg", "any", doc="degrees, one per channel"),)
+    inputs = (In("angle_deg", "any", doc="degrees: a number, or a vector with one per channel"),)
     outputs = (Out("sent_deg", "any", doc="the command sent (after limits, rate limit, "
                                           "quantization)"),
                Out("link_up", "scalar", initial=False, doc="the serial link is up"))

@@ -41,10 +41,6 @@ class StepperSerial(SerialBlock):
     the motor did not move) and the run goes on (on_link_loss: stop ends it); the port is
     reopened with backoff.
 
-    Ports: input steps (a number, or a vector with one per motor), aux (optional bool);
-    outputs position (the steps sent so far per motor, signed), link_up (bool).
-    Sample time: inherited. Feedthrough: steps.
-
         eyes: {type: StepperSerial, params: {port: /dev/ttyUSB0, baud: 9600,
                templates: [{cw: "a{steps}", ccw: "b{steps}"},
                            {cw: "c{steps}", ccw: "d{steps}"}],
@@ -52,9 +48,10 @@ class StepperSerial(SerialBlock):
     """
 
     abstract = False
-    inputs = (In("steps", "any", doc="signed steps per motor (positive: clockwise)"),
-              In("aux", "scalar", optional=True, doc="switch (the buzzer), sent on change"))
-    outputs = (Out("position", "any", initial=0, doc="steps sent so far per motor"),
+    inputs = (In("steps", "any", doc="signed steps: a number, or a vector with one per motor "
+                                   "(positive: clockwise)"),
+              In("aux", "scalar", optional=True, doc="bool switch (the buzzer), sent on change"))
+    outputs = (Out("position", "any", initial=0, doc="signed steps sent so far per motor"),
                Out("link_up", "scalar", initial=False, doc="the serial link is up"))
     states = ("_carry", "_position")
 

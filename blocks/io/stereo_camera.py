@@ -21,9 +21,6 @@ class StereoCamera(CameraBlock):
     and wait_frame(timeout) as for CameraSource; stale is true when the older of the two
     frames is older than stale_after_s.
 
-    Ports: outputs left, right (BGR uint8 H x W x 3), skew_s (s), stale (bool).
-    Sample time: inherited. Feedthrough: no inputs.
-
         rig:
           type: StereoCamera
           params: {left_device: /dev/v4l/by-path/platform-3f980000.usb-usb-0:1.2:1.0-video-index0,

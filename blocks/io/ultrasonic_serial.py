@@ -25,17 +25,15 @@ class UltrasonicSerial(SerialBlock):
     Before the first reading distance_m is 0 and valid false. A lost port does not stop
     the run (valid turns false; on_link_loss: stop ends it); it is reopened with backoff.
 
-    Ports: outputs distance_m, valid (bool), age_s (seconds since the reading; inf before
-    the first). Sample time: inherited.
-
         sonar: {type: UltrasonicSerial, params: {port: /dev/ttyACM0, baud: 9600,
                 request: "U\\n", max_age_s: 0.2}}
     """
 
     abstract = False
     outputs = (Out("distance_m", "scalar", doc="the latest reading (m)"),
-               Out("valid", "scalar", initial=False, doc="fresh and in range"),
-               Out("age_s", "scalar", initial=math.inf, doc="seconds since the reading"))
+               Out("valid", "scalar", initial=False, doc="fresh and in range (bool)"),
+               Out("age_s", "scalar", initial=math.inf,
+                   doc="seconds since the reading (inf before the first)"))
 
     baud = Param("int", 9600, min=1, units="bit/s", doc="baud rate")
     pattern = Param("str", r"D\s*(\d+(?:\.\d*)?)",

@@ -28,10 +28,8 @@ class VideoFile(Block):
     When the frames run out, `at_end: stop` ends the run cleanly (EndOfRun: a video of N
     frames runs exactly N ticks), `at_end: loop` rewinds to the first frame.
 
-    Ports: outputs left, right (BGR uint8 H x W x 3) and index (0-based frame number).
-    Parameters: file (side_by_side; the name `path` is taken by the block's own path) or
-    left_file and right_file (two_files), layout, at_end; relative paths are relative to
-    the current directory.
+    The side-by-side video is `file` (the name `path` is taken by the block's own path);
+    relative paths are relative to the current directory.
     Sample time: inherited (the graph's `rate:` unless the block has its own `rate:`).
     Feedthrough: no inputs.
 

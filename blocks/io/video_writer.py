@@ -53,9 +53,7 @@ class VideoWriter(Block):
     write here the block falls back to MJPG in an .avi beside `file`, with a warning naming
     the file; a codec given explicitly that cannot write is an error listing those that can.
 
-    Ports: input frame (BGR uint8 H x W x 3, or gray H x W). Parameters: file (the name
-    `path` is taken by the block's own path), fps (frames per second stored in the file;
-    default 1 / Ts, so the video plays in simulated time), codec.
+    The video is `file` (the name `path` is taken by the block's own path).
     Sample time: inherited (one frame per hit of its input's rate). Feedthrough: frame
     (a sink).
 
@@ -65,7 +63,8 @@ class VideoWriter(Block):
     inputs = (In("frame", "image", doc="BGR uint8 H x W x 3 (or gray H x W)"),)
     file = Param("str", doc="the video file to write (.mp4, .avi, .mkv, .mov, .m4v)")
     fps = Param("float", None, min=0, strict_min=True, units="1/s",
-                doc="frame rate stored in the file (default: 1 / Ts)")
+                doc="frame rate stored in the file (default: 1 / Ts, so the video plays "
+                    "in simulated time)")
     codec = Param("str", None, doc="FourCC such as mp4v, MJPG, XVID, FFV1 "
                                    "(default: by extension)")
 
