@@ -55,6 +55,8 @@ class ChangePlan:
 
     blocks: dict[CompiledBlock, dict[str, Any]] = field(default_factory=dict)
     workspace: dict[Entry, Any] = field(default_factory=dict)
+    # every workspace value with the change in force (when it changes the workspace)
+    workspace_values: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass
@@ -147,12 +149,15 @@ class Model:
                      for e in self.workspace.values()}
             try:
                 self._set_workspace(plan.workspace)
+                plan.workspace_values = {name: self.workspace_value(e)
+                                         for name, e in self.workspace.items()}
                 for cb in self.blocks:
                     for pname, deps in cb.param_deps.items():
                         if deps & set(plan.workspace):
                             text, scope, where = cb.param_sources[pname]
                             value, _ = scope.evaluate(text, where.file, where.line, cb.path)
-                            requested.setdefault(cb, {})[pname] = value
+                            # a value given for the parameter itself wins, as with --set
+                            requested.setdefault(cb, {}).setdefault(pname, value)
             finally:
                 for entry, (raw, value, evaluated, deps) in saved.items():
                     entry.raw, entry.value, entry.evaluated, entry.depends_on = \
@@ -160,6 +165,14 @@ class Model:
         for cb, values in requested.items():  # on a copy: the running block is never touched
             plan.blocks[cb] = cb.block.changed(values)
         return plan
+
+    @staticmethod
+    def workspace_value(entry: Entry) -> Any:
+        """An entry's value; one that no block uses is not evaluated by the compiler (its
+        .value is None), so it is evaluated here, without being changed."""
+        if entry.evaluated:
+            return entry.value
+        return entry.scope.evaluate(entry.raw, entry.file, entry.line, entry.full_name)[0]
 
     def _set_workspace(self, raws: dict[Entry, Any]) -> None:
         changed = set(raws)

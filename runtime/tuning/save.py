@@ -226,17 +226,9 @@ class _Editor:
 
 
 # -- saving -----------------------------------------------------------------------------
-def _entry_value(entry) -> Any:
-    """A workspace entry's value; entries no block uses are never evaluated by the
-    compiler (their .value is None), so evaluate them here, without changing them."""
-    if entry.evaluated:
-        return entry.value
-    return entry.scope.evaluate(entry.raw, entry.file, entry.line, entry.full_name)[0]
-
-
 def _current(model, name: str) -> Any:
     if name in model.workspace:
-        return _entry_value(model.workspace[name])
+        return model.workspace_value(model.workspace[name])
     path, _, pname = name.rpartition(".")
     return getattr(model.by_path[path].block, pname)
 
@@ -309,23 +301,43 @@ def _plan(editor: _Editor, base, name: str, old: Any, new: Any) -> None:
         editor.add(block_key, body, pname, new)
 
 
-def _differences(expected, got) -> list[str]:
-    diffs = []
-    for cb in expected.blocks:
-        other = got.by_path.get(cb.path)
-        if other is None:
-            diffs.append(cb.path)
-            continue
-        for pname in cb.block.params:
-            if not same(getattr(cb.block, pname), getattr(other.block, pname)):
-                diffs.append(f"{cb.path}.{pname}")
-    for name, entry in expected.workspace.items():
-        if name not in got.workspace or not same(_entry_value(entry),
-                                                 _entry_value(got.workspace[name])):
-            diffs.append(name)
-    if len(got.blocks) != len(expected.blocks):
-        diffs.append("(the blocks)")
-    return diffs
+class _Changed:
+    """The base model's values with changes in force, as --set would give them: planned
+    on the base model (each value validated once by its block), not compiled again."""
+
+    def __init__(self, base, changes: dict[str, Any]):
+        self.base = base
+        plan = base.plan_changes(changes, require_tunable=False) if changes else None
+        self.blocks = {cb.path: values for cb, values in plan.blocks.items()} if plan else {}
+        self.workspace = plan.workspace_values if plan and plan.workspace_values else {
+            name: base.workspace_value(entry) for name, entry in base.workspace.items()}
+
+    def value(self, name: str) -> Any:
+        if name in self.workspace:
+            return self.workspace[name]
+        path, _, pname = name.rpartition(".")
+        if pname in self.blocks.get(path, {}):
+            return self.blocks[path][pname]
+        return getattr(self.base.by_path[path].block, pname)
+
+    def differences(self, got) -> list[str]:
+        """The names whose value in `got` (the saved file, compiled) is not this one."""
+        diffs = []
+        for cb in self.base.blocks:
+            other = got.by_path.get(cb.path)
+            if other is None:
+                diffs.append(cb.path)
+                continue
+            for pname in cb.block.params:
+                if not same(self.value(f"{cb.path}.{pname}"), getattr(other.block, pname)):
+                    diffs.append(f"{cb.path}.{pname}")
+        for name in self.base.workspace:
+            if name not in got.workspace or not same(
+                    self.workspace[name], got.workspace_value(got.workspace[name])):
+                diffs.append(name)
+        if len(got.blocks) != len(self.base.blocks):
+            diffs.append("(the blocks)")
+        return diffs
 
 
 def _read(path: str) -> str:
@@ -344,10 +356,11 @@ def save_tuned(model, graph_file: str | None = None,
     """
     graph_file = os.path.abspath(graph_file or model.file)
     if values is None:
-        values = {name: _entry_value(entry) if name in model.workspace else value
+        values = {name: model.workspace_value(entry) if name in model.workspace else value
                   for name, entry, value in model.tunable_parameters()}
     values = {name: plain(value) for name, value in values.items()}
-    base = compile_file(graph_file)  # the file as it is now, not the tuned model
+    # two compiles: the file as it is now (not the tuned model), and the saved text
+    base = compile_file(graph_file)
     for name in values:
         _check_name(base, name)
 
@@ -356,19 +369,12 @@ def save_tuned(model, graph_file: str | None = None,
     bound = {n for n in values if n in base.workspace and _first_ref(base.workspace[n].raw)}
     ws_changes = {n: v for n, v in values.items() if n in base.workspace and n not in bound
                   and not same(v, _current(base, n))}
-    trial = compile_file(graph_file, ws_changes) if ws_changes else base
-    ws_changes.update({n: values[n] for n in bound if not same(values[n], _current(trial, n))})
-    block_changes = {}
-    for name, value in values.items():
-        if name in base.workspace:
-            continue
-        path, _, pname = name.rpartition(".")
-        try:
-            valid = trial.by_path[path].block.params[pname].validate(value)
-        except GraphError as exc:
-            raise exc.located(path=path) from None
-        if not same(valid, _current(trial, name)):
-            block_changes[name] = value
+    trial = _Changed(base, ws_changes)
+    ws_changes.update({n: values[n] for n in bound if not same(values[n], trial.value(n))})
+    block_values = {n: v for n, v in values.items() if n not in base.workspace}
+    expected = _Changed(base, {**ws_changes, **block_values})  # validates each value once
+    block_changes = {n: v for n, v in block_values.items()
+                     if not same(expected.value(n), trial.value(n))}
     changed = [n for n in values if n in ws_changes or n in block_changes]
     if not changed:
         return {"file": graph_file, "backup": None, "changed": []}
@@ -376,12 +382,11 @@ def save_tuned(model, graph_file: str | None = None,
     text = _read(graph_file)
     editor = _Editor(text, yamldoc.shown_path(graph_file))
     for name in changed:
-        old = plain(_current(trial if name in block_changes or name in bound else base,
-                             name))
+        old = plain(trial.value(name) if name in block_changes or name in bound
+                    else _current(base, name))
         _plan(editor, base, name, old, values[name])
     new_text, _ = editor.result()
 
-    expected = compile_file(graph_file, {**ws_changes, **block_changes})
     folder = os.path.dirname(graph_file)
     handle, temp = tempfile.mkstemp(prefix="." + os.path.basename(graph_file) + ".",
                                     suffix=".saving.yaml", dir=folder)
@@ -393,7 +398,7 @@ def save_tuned(model, graph_file: str | None = None,
         except GraphError as exc:
             raise GraphError(f"the saved file would not load ({exc})", file=editor.file,
                              hint="nothing was written; please report this") from None
-        diffs = _differences(expected, got)
+        diffs = expected.differences(got)
         if diffs:
             raise GraphError(f"the saved file would not hold the tuned values (differs in "
                              f"{', '.join(diffs[:5])})", file=editor.file,
