@@ -102,6 +102,9 @@ class Block:
         super().__init_subclass__(**kwargs)
         if "type_name" not in cls.__dict__:
             cls.type_name = cls.__name__
+        if "family" in cls.__dict__:
+            raise TypeError(f"block class {cls.__module__}.{cls.__qualname__}: do not set "
+                            "`family`: it is the package the class is defined in")
         package, _, module = cls.__module__.rpartition(".")
         cls.family = package.rpartition(".")[2] or module
         merged: dict[str, Param] = {}
