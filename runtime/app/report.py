@@ -2,6 +2,9 @@
 and tunable parameters of a compiled model (after Simulink's timing legend)."""
 from __future__ import annotations
 
+import numpy as np
+
+from ..api.params import Param
 from ..build.model import Model
 from ..api.sampletime import CONSTANT
 from ..api.text import counted
@@ -46,10 +49,11 @@ def describe(model: Model) -> str:
     if not tunables:
         lines.append("  none")
     for name, decl, value in tunables:
-        shown = value.tolist() if hasattr(value, "tolist") else value
-        units = getattr(decl, "units", "")
-        lines.append(f"  {name} = {shown!r}" + (f" {units}" if units else "")
-                     + ("  (workspace)" if not hasattr(decl, "kind") else ""))
+        shown = value.tolist() if isinstance(value, np.ndarray) else value
+        if isinstance(decl, Param):
+            lines.append(f"  {name} = {shown!r}" + (f" {decl.units}" if decl.units else ""))
+        else:
+            lines.append(f"  {name} = {shown!r}  (workspace)")
     return "\n".join(lines)
 
 
