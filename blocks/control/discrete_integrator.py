@@ -40,7 +40,7 @@ class DiscreteIntegrator(Block):
         In("u", doc="signal to integrate, a number or an array (elementwise); no direct "
                     "feedthrough with forward_euler"),
         In("reset", kind="scalar", optional=True, default=0.0,
-           doc="level reset: nonzero holds the state at initial"),
+           doc="level reset: nonzero holds the state at initial; direct feedthrough"),
     )
     outputs = (Out("y", doc="K times the integral of u"),)
     states = ("x",)

@@ -81,13 +81,13 @@ class DiscretePID(Block):
     """
 
     inputs = (
-        In("e", kind="scalar", doc="error signal"),
+        In("e", kind="scalar", doc="error signal; direct feedthrough"),
         In("reset", kind="scalar", optional=True, default=0.0,
            doc="external reset (see reset_on); must be connected when reset_on is not "
                "none (then direct feedthrough), ignored otherwise"),
         In("track", kind="scalar", feedthrough=False, optional=True, default=0.0,
            doc="tracking signal TR, in output units; must be connected when tracking is "
-               "true, ignored otherwise"),
+               "true, ignored otherwise; no direct feedthrough"),
     )
     outputs = (Out("u", kind="scalar", doc="controller output, after the output limits"),)
     states = ("xI", "xF", "reset_prev")

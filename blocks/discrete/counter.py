@@ -45,17 +45,20 @@ class Counter(Block):
     be connected. Events on reset/event follow reset_on/count_on as in CT-3: level or
     nonzero (input != 0), rising (negative -> zero or positive, or zero -> positive),
     falling (the mirror), either; the previous input is taken as 0 at k = 0.
-    Sample time: inherited. Feedthrough: state: none (safe in any feedback loop);
-    reset_feedthrough: reset, and event and limit when counting events; clamped: reset
-    and limit.
 
         counter: {type: Counter, rate: 1.0, params: {limit: 3, variant: clamped}}
     """
 
-    inputs = (In("limit", "scalar", feedthrough=False, optional=True, doc="dynamic limit"),
-              In("reset", "scalar", feedthrough=False, optional=True, doc="reset to initial"),
+    inputs = (In("limit", "scalar", feedthrough=False, optional=True,
+                 doc="dynamic limit; direct feedthrough with variant clamped, and with "
+                     "reset_feedthrough when counting events"),
+              In("reset", "scalar", feedthrough=False, optional=True,
+                 doc="reset to initial; direct feedthrough with variants reset_feedthrough "
+                     "and clamped (variant state feeds no input through: safe in any "
+                     "feedback loop)"),
               In("event", "scalar", feedthrough=False, optional=True,
-                 doc="count events; connected exactly when count_on is not free_running"))
+                 doc="count events; connected exactly when count_on is not free_running; "
+                     "direct feedthrough with variant reset_feedthrough"))
     outputs = (Out("count", "scalar", initial=0, doc="the count c (an int)"),
                Out("wrap", "scalar", initial=False,
                    doc="true (bool) on the sample the count became 0 by passing the limit "

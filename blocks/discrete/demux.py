@@ -7,8 +7,7 @@ class Demux(Block):
     """Split a vector into scalars: y1 = u[0], ..., yn = u[n-1], each a float.
 
     The input must have exactly `count` elements (a scalar is accepted when count is 1);
-    any other length at run time is an error naming the block. Sample time: inherited.
-    Feedthrough: u.
+    any other length at run time is an error naming the block.
 
         split: {type: Demux, params: {count: 3}}
     """

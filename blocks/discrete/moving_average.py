@@ -9,8 +9,7 @@ class MovingAverage(Block):
     m = min(k + 1, window): until the window fills, the mean is over the samples seen so
     far (y[0] = u[0]). Works elementwise on vectors (the input shape must not change).
     State: a ring buffer of the last `window` inputs and their running sum, re-summed
-    each time the buffer wraps so rounding cannot drift. Sample time: inherited.
-    Feedthrough: u (y[k] includes u[k]).
+    each time the buffer wraps so rounding cannot drift.
 
         smooth: {type: MovingAverage, params: {window: 5}}
     """

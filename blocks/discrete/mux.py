@@ -8,8 +8,7 @@ class Mux(Block):
 
     Each input is a scalar or a vector; vectors are spliced in whole, so Mux of 1.0 and
     [2, 3] is [1, 2, 3]. The output is a new numpy float array every tick. An input with
-    more than one dimension is an error. Sample time: inherited. Feedthrough: every
-    input.
+    more than one dimension is an error.
 
         pose: {type: Mux, params: {count: 3}}
     """

@@ -33,7 +33,6 @@ class Product(Block):
     y = u1 / u2. It is evaluated left to right starting from the first term, a leading
     '/' meaning 1/u1 ("/*" gives (1/u1) * u2). Works elementwise on vectors and arrays
     (no matrix product). Division by zero follows IEEE: +-inf or nan, never an exception.
-    Sample time: inherited. Feedthrough: every input.
 
         ratio: {type: Product, params: {ops: "*/"}}
     """

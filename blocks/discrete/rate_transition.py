@@ -25,7 +25,8 @@ class RateTransition(Block):
         slow_in: {type: RateTransition, rate: 1.0, params: {initial: 0}}
     """
 
-    inputs = (In("in"),)
+    inputs = (In("in", doc="the signal; direct feedthrough except in 1/z mode (slow -> fast, "
+                           "deterministic)"),)
     outputs = (Out("out"),)
     states = ("buffer",)
     initial = Param("numeric", 0.0, doc="output before the first value arrives (1/z mode)")

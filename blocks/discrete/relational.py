@@ -11,7 +11,6 @@ class Relational(Block):
     """Compare two inputs: y = (a op b), op one of ==, !=, <, <=, >, >=.
 
     The output is a bool (a bool array, elementwise, for array inputs).
-    Sample time: inherited. Feedthrough: a and b.
 
         too_far: {type: Relational, params: {op: ">="}}
     """

@@ -7,7 +7,6 @@ class Saturation(Block):
     """Limit the input to [lower, upper]: y = min(max(u, lower), upper).
 
     Works elementwise on vectors and arrays. lower > upper is an error.
-    Sample time: inherited. Feedthrough: u.
 
         limit: {type: Saturation, params: {lower: -0.5, upper: 0.5}}
     """

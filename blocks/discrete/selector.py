@@ -10,7 +10,7 @@ class Selector(Block):
 
     With one index the output is that element, a scalar; with several it is a new
     numpy array. Indices may repeat. An index past the end of u at run time is an error
-    naming the block. Sample time: inherited. Feedthrough: u.
+    naming the block.
 
         xy: {type: Selector, params: {indices: [0, 1]}}
     """

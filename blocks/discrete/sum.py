@@ -18,7 +18,7 @@ class Sum(Block):
     `signs` is a string of '+' and '-', one per input: "+-" gives y = u1 - u2, "++-"
     gives y = u1 + u2 - u3. It is evaluated left to right starting from the first signed
     term ("-+" gives (-u1) + u2; a single "-" gives -u1). Works elementwise on vectors
-    and arrays. Sample time: inherited. Feedthrough: every input.
+    and arrays.
 
         error: {type: Sum, params: {signs: "+-"}}
     """

@@ -8,7 +8,6 @@ class Switch(Block):
     criterion ">=": ctrl >= threshold; ">": ctrl > threshold; "nonzero": ctrl != 0
     (threshold unused). on_true and on_false may be anything and are passed through
     unchanged; the inputs are in the order of Simulink's u1, u2, u3.
-    Sample time: inherited. Feedthrough: all three inputs.
 
         pick: {type: Switch, params: {criterion: ">=", threshold: 0.5}}
     """

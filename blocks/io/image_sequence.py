@@ -31,9 +31,6 @@ class ImageSequence(Block):
 
     The first frame number is `first`, not `start`, which would clash with the block's
     start() hook.
-    Sample time: inherited (the graph's `rate:` unless the block has its own `rate:`):
-    one pair per sample hit, whatever the recording's frame rate was.
-    Feedthrough: no inputs.
 
         cams: {type: ImageSequence, params: {folder: recordings/run1, at_end: loop}}
     """

@@ -28,9 +28,6 @@ class ImageWriter(Block):
     behind, the graph waits for it (with last_only, a newer image replaces one still
     waiting, since it would overwrite it anyway).
 
-    Sample time: inherited (one image per hit of its input's rate, of which every n-th is
-    written). Feedthrough: image (a sink).
-
         snap: {type: ImageWriter, params: {folder: out/frames, every: 10}}
     """
 

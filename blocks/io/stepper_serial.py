@@ -50,7 +50,8 @@ class StepperSerial(SerialBlock):
     abstract = False
     inputs = (In("steps", "any", doc="signed steps: a number, or a vector with one per motor "
                                    "(positive: clockwise)"),
-              In("aux", "scalar", optional=True, doc="bool switch (the buzzer), sent on change"))
+              In("aux", "scalar", feedthrough=False, optional=True,
+                 doc="bool switch (the buzzer), sent on change"))
     outputs = (Out("position", "any", initial=0, doc="signed steps sent so far per motor"),
                Out("link_up", "scalar", initial=False, doc="the serial link is up"))
     states = ("_carry", "_position")
@@ -114,13 +115,13 @@ class StepperSerial(SerialBlock):
             m = self.max_steps_per_tick
             sent = [max(-m, min(m, s)) for s in sent]
         carry = [float(w - s) if abs(w - s) < 1 else 0.0 for w, s in zip(wanted, sent)]
-        self._next = sent, carry, aux
+        self._next = sent, carry
         position = [p + s for p, s in zip(self._position, sent)]
         link_up = self._check_link()
         return (position if self._vector else position[0]), link_up
 
     def update(self, steps, aux=None):
-        sent, carry, aux = self._next
+        sent, carry = self._next
         self._carry = carry
         for i, s in enumerate(sent):
             if s:

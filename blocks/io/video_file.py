@@ -30,8 +30,6 @@ class VideoFile(Block):
 
     The side-by-side video is `file` (the name `path` is taken by the block's own path);
     relative paths are relative to the current directory.
-    Sample time: inherited (the graph's `rate:` unless the block has its own `rate:`).
-    Feedthrough: no inputs.
 
         cams: {type: VideoFile, params: {file: recordings/run1_sbs.mp4, at_end: loop}}
     """

@@ -54,8 +54,6 @@ class VideoWriter(Block):
     the file; a codec given explicitly that cannot write is an error listing those that can.
 
     The video is `file` (the name `path` is taken by the block's own path).
-    Sample time: inherited (one frame per hit of its input's rate). Feedthrough: frame
-    (a sink).
 
         record: {type: VideoWriter, params: {file: out/run1.mp4}}
     """

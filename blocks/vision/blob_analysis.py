@@ -49,8 +49,6 @@ class BlobAnalysis(Block):
     bounding box only; 4-connectivity (or very many blobs, or method: labels) labels the
     image with cv2.connectedComponentsWithStats. Both give identical results.
 
-    Sample time: inherited. Feedthrough: mask, weight.
-
         blobs: {type: BlobAnalysis, params: {min_area: 4, max_blobs: 10, order: column_major}}
     """
 

@@ -18,7 +18,6 @@ class Blur(Block):
     gaussian and box, replicated for median. uint8 results are rounded.
 
     The output is a buffer reused from tick to tick.
-    Sample time: inherited. Feedthrough: image.
 
         smooth: {type: Blur, params: {kind: gaussian, ksize: 5, sigma: 1.2}}
     """

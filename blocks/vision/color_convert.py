@@ -32,7 +32,6 @@ class ColorConvert(Block):
 
     The output is a buffer reused from tick to tick. `conversion` cannot be tuned: it can
     change the output shape.
-    Sample time: inherited. Feedthrough: image.
 
         hsv: {type: ColorConvert, params: {conversion: BGR2HSV}}
     """

@@ -68,8 +68,6 @@ class DrawOverlay(Block):
     position; otherwise every row does. Markers, boxes and circles are drawn for every row.
     The input image is never modified.
 
-    Sample time: inherited. Feedthrough: all inputs.
-
         overlay: {type: DrawOverlay, params: {color: [0, 255, 0], label: "Z {z_cm:.1f} cm"}}
     """
 

@@ -44,7 +44,6 @@ class HSVThreshold(Block):
     the hue gate is shared by mask and weight.
 
     Outputs are buffers reused from tick to tick.
-    Sample time: inherited. Feedthrough: image.
 
         red: {type: HSVThreshold, params: {hue: [[0, 10], [170, 180]], val: [70, 255]}}
     """

@@ -30,7 +30,6 @@ class Morphology(Block):
 
     The output is a buffer reused from tick to tick; the element is rebuilt when kernel or
     shape is tuned.
-    Sample time: inherited. Feedthrough: mask.
 
         clean: {type: Morphology, params: {ops: [close, open], kernel: [3, 3], shape: rect}}
     """

@@ -20,7 +20,6 @@ class Resize(Block):
     map as OpenCV does: u_out = (u_in + 0.5) * W_out / W_in - 0.5.
 
     The output is a buffer reused from tick to tick.
-    Sample time: inherited. Feedthrough: image.
 
         half: {type: Resize, params: {scale: 0.5, interpolation: area}}
     """

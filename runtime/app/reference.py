@@ -26,13 +26,29 @@ def _ports(block_cls: type[Block]) -> tuple[list, list, bool]:
         return list(block_cls.inputs), list(block_cls.outputs), dynamic
 
 
-def _value(decl: Any) -> str:
-    if decl.required:
-        return "(required)"
-    value = decl.default
+def _literal(value: Any) -> str:
     if hasattr(value, "tolist"):
         value = value.tolist()
     return "none" if value is None else f"`{value!r}`"
+
+
+def _value(decl: Any) -> str:
+    return "(required)" if decl.required else _literal(decl.default)
+
+
+def _input_name(port: Any) -> str:
+    """The input column: the name, and for an optional input what it reads unconnected."""
+    extra = f" (optional, default {_literal(port.default)})" if port.optional else ""
+    return f"`{port.name}`{extra}"
+
+
+def _feedthrough(block_cls: type[Block], port: Any) -> str:
+    """The feedthrough column: the declared flag, unless the class computes feedthrough
+    from its configuration (overrides feedthrough()); then the doc says how."""
+    if block_cls.overrides("feedthrough"):
+        rates = " and rates" if block_cls.overrides("configure_rates") else ""
+        return f"depends on parameters{rates}: see doc"
+    return "yes" if port.feedthrough else "no"
 
 
 def block_reference(block_cls: type[Block]) -> str:
@@ -43,10 +59,8 @@ def block_reference(block_cls: type[Block]) -> str:
              block_cls.doc(), ""]
     if ins:
         lines += ["| input | kind | feedthrough | doc |", "|---|---|---|---|"]
-        for p in ins:
-            extra = " (optional)" if p.optional else ""
-            lines.append(f"| `{p.name}`{extra} | {p.kind} | {'yes' if p.feedthrough else 'no'} "
-                         f"| {p.doc} |")
+        lines += [f"| {_input_name(p)} | {p.kind} | {_feedthrough(block_cls, p)} | {p.doc} |"
+                  for p in ins]
         lines.append("")
     if outs:
         lines += ["| output | kind | doc |", "|---|---|---|"]
