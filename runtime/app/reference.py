@@ -10,6 +10,8 @@ import json
 import sys
 from typing import Any
 
+from servolink.codegen.emitter import emitter_for
+
 from ..api import registry
 from ..api.block import Block
 from ..build.graph import BLOCK_KEYS, FORMAT_VERSION, TOP_KEYS
@@ -53,9 +55,11 @@ def _feedthrough(block_cls: type[Block], port: Any) -> str:
 
 def block_reference(block_cls: type[Block]) -> str:
     ins, outs, dynamic = _ports(block_cls)
+    emitter = emitter_for(block_cls)
+    export = f"C export: yes (`{emitter.__name__}`)." if emitter else "C export: no."
     lines = [f"### {block_cls.type_name}", "", f"Family: `{block_cls.family}`. Default sample "
-             f"time: `{block_cls.sample_time}`." + (" Ports follow parameters (shown for the "
-                                                    "defaults)." if dynamic else ""), "",
+             f"time: `{block_cls.sample_time}`. {export}" +
+             (" Ports follow parameters (shown for the defaults)." if dynamic else ""), "",
              block_cls.doc(), ""]
     if ins:
         lines += ["| input | kind | feedthrough | doc |", "|---|---|---|---|"]
