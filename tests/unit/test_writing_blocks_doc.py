@@ -117,6 +117,7 @@ def test_a_block_page_shows_the_declared_bounds_and_units(project):
     page = servolink(project, "servolink blocks RateLimiter")
     assert page.returncode == 0, page.stderr
     assert "Family: `filters`." in page.stdout
+    assert "C export: yes (`RateLimiterEmitter`)." in page.stdout  # found by its name
     assert "| `speed` | a number in (0, inf] (deg/s) | `10.0` | yes |" in page.stdout
     shown = next(b for b in shown_blocks() if b.startswith("| `speed`"))
     for row in shown.splitlines():
