@@ -7,6 +7,7 @@ scheduler applies them between two ticks.
 """
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Any
@@ -77,6 +78,9 @@ class Model:
 
     def __post_init__(self) -> None:
         self.by_path = {cb.path: cb for cb in self.blocks}
+        # plan_changes tries workspace values on the shared entries and restores them:
+        # apply() and every reader of workspace values from another thread hold this too
+        self.workspace_lock = threading.RLock()
         self.names = ParameterNames({cb.path: cb.block for cb in self.blocks}, self.workspace)
 
     # -- description ----------------------------------------------------------------
@@ -145,6 +149,7 @@ class Model:
                                       "file or with --set before the run")
             requested.setdefault(cb, {})[pname] = value
         if plan.workspace:
+            self.workspace_lock.acquire()
             saved = {e: (e.raw, e.value, e.evaluated, e.depends_on)
                      for e in self.workspace.values()}
             try:
@@ -162,6 +167,7 @@ class Model:
                 for entry, (raw, value, evaluated, deps) in saved.items():
                     entry.raw, entry.value, entry.evaluated, entry.depends_on = \
                         raw, value, evaluated, deps
+                self.workspace_lock.release()
         for cb, values in requested.items():  # on a copy: the running block is never touched
             plan.blocks[cb] = cb.block.changed(values)
         return plan
@@ -190,7 +196,8 @@ class Model:
     def apply(self, plan: ChangePlan) -> None:
         """Set planned values and tell each block once. Call only between ticks."""
         if plan.workspace:
-            self._set_workspace(plan.workspace)
+            with self.workspace_lock:
+                self._set_workspace(plan.workspace)
         for cb, values in plan.blocks.items():
             for name, value in values.items():
                 setattr(cb.block, name, value)

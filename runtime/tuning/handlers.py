@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import asyncio
 import concurrent.futures
-import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -44,9 +43,9 @@ class Api:
         self.pool = pool
         self.tuned: dict[str, None] = {}  # names set successfully since start, in order
         # Staging tries workspace values on the model's entries (plan_changes restores
-        # them; blocks are checked on copies), one request at a time under this lock; a
-        # reply reads the values under it, never a trial one, without waiting for a tick.
-        self._validate_lock = threading.Lock()
+        # them, under model.workspace_lock; blocks are checked on copies): a reply reads
+        # the values under that lock, never a trial one, without waiting for a tick.
+        self._validate_lock = self.model.workspace_lock
 
     async def _in_pool(self, fn: Any, *args: Any) -> Any:
         return await asyncio.get_running_loop().run_in_executor(self.pool, fn, *args)
@@ -83,7 +82,7 @@ class Api:
     def _describe_model(self) -> dict:
         model, sim = self.model, self.sim
         block_params = self.names.block_params
-        with sim.tick_lock:
+        with sim.tick_lock, model.workspace_lock:
             current = {name: getattr(cb.block, pname)
                        for name, (cb, pname, _) in block_params.items()}
             workspace = {name: entry.value for name, entry in model.workspace.items()}
@@ -137,7 +136,7 @@ class Api:
         return {name: plain(v) for name, v in values.items()}
 
     def _read_values(self, found: dict[str, tuple]) -> tuple[int, dict]:
-        with self.sim.tick_lock:  # one consistent version
+        with self.sim.tick_lock, self.model.workspace_lock:  # one consistent version
             values = {name: Names.current(f) for name, f in found.items()}
             version = self.sim.version
         return version, {name: plain(v) for name, v in values.items()}

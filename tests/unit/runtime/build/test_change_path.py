@@ -96,3 +96,43 @@ def test_saving_compiles_at_most_twice_and_writes_the_value(write_graph, monkeyp
     assert len(compiles) == 2
     saved = real(path)
     assert saved.by_path["pid"].block.P == 2.5 and saved.by_path["amp"].block.k == 3.0
+
+
+def test_a_plan_tried_on_the_workspace_never_undoes_an_applied_one(write_graph):
+    """plan_changes tries workspace values on the shared entries and restores them. An
+    apply() from the tick thread while a trial is in force must wait for it (both hold
+    model.workspace_lock); otherwise the restore would undo the applied value. The
+    planner is held inside its trial (the real _set_workspace, then a wait) while apply()
+    runs on a third thread: apply() must not finish before the trial ends, and the value
+    in force afterwards is the applied one."""
+    import threading
+
+    model = compile_file(write_graph(GRAPH))
+    in_trial, release, applied = threading.Event(), threading.Event(), threading.Event()
+    real = model._set_workspace
+
+    def held(raws):
+        real(raws)
+        if threading.current_thread().name == "planner":
+            in_trial.set()
+            release.wait(30)
+
+    model._set_workspace = held
+    planner = threading.Thread(target=model.plan_changes, args=({"gain": 7.0},),
+                               name="planner")
+    planner.start()
+    assert in_trial.wait(30)
+    change = {model.workspace["gain"]: 5.0}
+
+    def apply():
+        model.apply(type("Plan", (), {"workspace": change, "blocks": {}})())
+        applied.set()
+
+    applier = threading.Thread(target=apply)
+    applier.start()
+    finished_during_trial = applied.wait(0.3)
+    release.set()
+    planner.join(30)
+    applier.join(30)
+    assert not finished_during_trial
+    assert model.workspace["gain"].value == 5.0
