@@ -1,2 +1,3 @@
-"""C emitters, one module per block module: blocks/<family>/gain.py has gain.py here
-(codegen/emitter.py: emitter_for finds them by that convention)."""
+"""C emitters: gain.py here is the emitter of blocks/<family>/gain.py (codegen/emitter.py,
+emitter_for, finds them by that convention); c_math.py holds the C mirrors of Python's
+and numpy's min/max/clip that they share."""

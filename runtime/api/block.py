@@ -172,9 +172,10 @@ class Block:
         `servolink check` reports it with the file and line of the block."""
 
     def configure_rates(self, in_rate: Any, out_rate: Any) -> dict | None:
-        """A rate transition overrides this: given its input's and its own rate (in base
-        ticks; None for constant), return {"output": (hit, task), "update": (hit, task) or
-        None}. Links into such a block may cross rates."""
+        """A rate transition overrides this (its one input is named `in`): given the
+        TickRate of its input's rate and of its own (None for constant), return
+        {"output": (hit, task), "update": (hit, task) or None, "mode": a short name of the
+        transfer shown by `servolink check`}. Links into such a block may cross rates."""
         return None
 
     def start(self) -> None:

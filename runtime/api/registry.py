@@ -57,12 +57,25 @@ def _load() -> None:
     global _loaded
     if _loaded:
         return
-    _loaded = True
     for cls in discover(BUILTIN_PACKAGE):
         register(cls)
     for entry in metadata.entry_points(group=ENTRY_POINT_GROUP):
-        for cls in discover(entry.value.partition(":")[0]):
-            register(cls)
+        package = entry.value.partition(":")[0]
+        try:
+            classes = discover(package)
+            for cls in classes:
+                register(cls)
+        except Exception as exc:  # noqa: BLE001 - someone else's package: say which
+            owner = f" of {entry.dist.name} {entry.dist.version}" if entry.dist else ""
+            raise GraphError(f"the block package '{package}' (entry point '{entry.name}'"
+                             f"{owner}) cannot be loaded: {type(exc).__name__}: {exc}",
+                             hint="fix it, or uninstall it (pip uninstall)") from exc
+    _loaded = True
+
+
+def is_builtin(cls: type[Block]) -> bool:
+    """Whether a block class is one of servolink's own (not from an installed package)."""
+    return cls.__module__.startswith(BUILTIN_PACKAGE + ".")
 
 
 def get(type_name: str) -> type[Block]:

@@ -120,7 +120,8 @@ def block_summary(blocks: dict[str, type[Block]], width: int = 100) -> str:
 
 
 def reference_page() -> str:
-    blocks = registry.all_blocks()
+    """docs/blocks.md: servolink's own blocks (installed packages document their own)."""
+    blocks = {n: c for n, c in registry.all_blocks().items() if registry.is_builtin(c)}
     families: dict[str, list[type[Block]]] = {}
     for cls in blocks.values():
         families.setdefault(cls.family, []).append(cls)

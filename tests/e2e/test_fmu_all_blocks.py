@@ -25,6 +25,7 @@ from fmpy.fmi3 import FMU3Slave  # noqa: E402
 from fmpy.validation import validate_fmu  # noqa: E402
 
 from servolink.codegen.model_c import exportable_types  # noqa: E402
+from servolink.runtime.api import registry  # noqa: E402
 from servolink.codegen.extract import extract  # noqa: E402
 from servolink.codegen.fmi import export_fmu  # noqa: E402
 from servolink.codegen.model_c import generate  # noqa: E402
@@ -311,7 +312,8 @@ def first_difference(expected, got):
 
 def test_dut_holds_every_exportable_block_type(setup):
     types = {cb.block.__class__.__name__ for cb in setup["sub"].blocks}
-    assert types == set(exportable_types())
+    builtin = {n for n in exportable_types() if registry.is_builtin(registry.get(n))}
+    assert types == builtin
 
 
 @pytest.mark.parametrize("fmi", [2, 3])

@@ -205,3 +205,31 @@ def test_in_an_exported_fmu(acme):
     slave.terminate()
     slave.freeInstance()
     assert outputs == [0.0, 0.0, 0.7, 1.0, -1.0]
+
+
+def test_a_broken_block_package_is_named_not_a_traceback(tmp_path):
+    """A package whose block cannot be defined (a parameter named `rate`, which is
+    reserved) stops every command with one line naming the package and the entry point."""
+    package = tmp_path / "broken_blocks"
+    package.mkdir()
+    (package / "__init__.py").write_text(textwrap.dedent('''
+        from servolink.runtime.api.block import Block, Out
+        from servolink.runtime.api.params import Param
+
+        class Clash(Block):
+            """A parameter with a reserved name."""
+            outputs = (Out("y"),)
+            rate = Param("float", 1.0)
+
+            def output(self):
+                return 1.0
+    '''))
+    info = tmp_path / "broken_blocks-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: broken-blocks\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[servolink.blocks]\nbroken = broken_blocks\n")
+    done = servolink({**os.environ, "PYTHONPATH": str(tmp_path)}, "blocks")
+    assert done.returncode == 2
+    assert "Traceback" not in done.stderr
+    assert "the block package 'broken_blocks' (entry point 'broken' of broken-blocks 0.1)" \
+        in done.stderr and "reserved" in done.stderr
