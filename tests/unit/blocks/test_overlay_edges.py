@@ -47,7 +47,7 @@ def _draw(shape, u, v, **params) -> np.ndarray:
 # the thesis frame, 320 x 240; the label is drawn at (u + 6, v - 6) when it fits there
 @pytest.mark.parametrize("u, v", [
     (160, 120),    # the middle: the label fits where it is wanted
-    (315, 120),    # near the right edge: 6 px right of u leaves 0 px for a 134 px label
+    (315, 120),    # near the right edge: 6 px right of u leaves no room for the label
     (319, 120),    # on the last column
     (160, 239),    # on the last row: the descent of ',' and '-' would fall below
     (318, 238),    # the bottom right corner
@@ -55,7 +55,10 @@ def _draw(shape, u, v, **params) -> np.ndarray:
     (0, 0),        # the top left corner: the label's cap height would be above row 0
     (-30, -30),    # off the frame, before the corner
 ])
-@pytest.mark.parametrize("scale, thickness", [(0.4, 1), (0.6, 2), (0.9, 3)])
+# sizes at which the label fits the 320 px frame under every supported OpenCV: 4.6's
+# Hershey metrics are wider (0.65/2: 292 px there, 221 px under 5.1); a label wider than
+# the frame has its own test below
+@pytest.mark.parametrize("scale, thickness", [(0.4, 1), (0.6, 2), (0.65, 2)])
 def test_label_is_whole_at_every_edge(u, v, scale, thickness):
     out = _draw((240, 320), u, v, font_scale=scale, thickness=thickness)
     assert np.array_equal(_ink(out), _reference(DEFAULT, scale, thickness))
