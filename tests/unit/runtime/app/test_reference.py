@@ -10,6 +10,7 @@ import pytest
 
 from servolink.runtime.api import registry
 from servolink.runtime.app.reference import reference_page
+from tests.unit.runtime.app.datasheets import check_reference
 from tests.paths import REPO
 
 
@@ -70,3 +71,8 @@ def test_new_block_in_twenty_lines():
     block = Deadband("db", {"width": 1.0})
     assert simulate(block, [(0.5,), (-2.0,), (1.0,)]) == [0.0, -2.0, 0.0]
     assert re.search(r"width", Deadband.params["width"].describe()["name"])
+
+
+def test_every_block_reference_states_its_declared_timing_and_feedthrough():
+    for cls in registry.all_blocks().values():
+        check_reference(cls)
