@@ -1,4 +1,3 @@
-import difflib
 import math
 import numbers
 
