@@ -6,7 +6,7 @@ from setuptools import find_packages, setup
 TOP_LEVEL = ("blocks", "runtime", "codegen")
 
 setup(
-    packages=[f"servolink.{name}" for name in
-              find_packages(include=[pattern for top in TOP_LEVEL for pattern in (top, f"{top}.*")])],
+    packages=[f"servolink.{name}" for name in find_packages(
+        include=[pattern for top in TOP_LEVEL for pattern in (top, f"{top}.*")])],
     package_dir={f"servolink.{top}": top for top in TOP_LEVEL},
 )

@@ -98,9 +98,11 @@ class FMU(Block):
                            "variables may be changed while running")
     step = Param("float", 0.0, min=0.0, units="s",
                  doc="communication step (0: the block's period)")
-    input_vars = Param("list", [], items=Param("str"), doc="input variables to use as ports, in order "
+    input_vars = Param("list", [], items=Param("str"),
+                       doc="input variables to use as ports, in order "
                                       "(empty: all)")
-    output_vars = Param("list", [], items=Param("str"), doc="output variables to use as ports, in order "
+    output_vars = Param("list", [], items=Param("str"),
+                        doc="output variables to use as ports, in order "
                                        "(empty: all)")
     logging = Param("bool", False, doc="FMU debug logging, printed to standard error")
 

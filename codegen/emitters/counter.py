@@ -43,7 +43,8 @@ class CounterEmitter(Emitter):
                 self.var("prev_event")]
 
     def start(self):
-        return [f"{self.var_ref('s')} = {self.param_ref('initial')};", f"{self.var_ref('wrapped')} = 0.0;",
+        return [f"{self.var_ref('s')} = {self.param_ref('initial')};",
+                f"{self.var_ref('wrapped')} = 0.0;",
                 f"{self.var_ref('prev_reset')} = 0.0;", f"{self.var_ref('prev_event')} = 0.0;"]
 
     # -- L, R, E of this tick, as locals -------------------------------------------------
@@ -64,7 +65,8 @@ class CounterEmitter(Emitter):
 
     def _present(self):
         """Lines setting locals c and w (the present count and wrap flag)."""
-        b, s, wr, init = self.block, self.var_ref("s"), self.var_ref("wrapped"), self.param_ref("initial")
+        b, s = self.block, self.var_ref("s")
+        wr, init = self.var_ref("wrapped"), self.param_ref("initial")
         if b.variant == "state":
             return [f"double c = {s}; double w = {wr};"]
         if b.variant == "reset_feedthrough":
@@ -85,7 +87,8 @@ class CounterEmitter(Emitter):
         return ["{"] + [f"    {line}" for line in body] + ["}"]
 
     def update(self, ins, outs):
-        b, s, wr, init = self.block, self.var_ref("s"), self.var_ref("wrapped"), self.param_ref("initial")
+        b, s = self.block, self.var_ref("s")
+        wr, init = self.var_ref("wrapped"), self.param_ref("initial")
         inc = (f"{{ double x = {{X}} + 1.0; if (x > L) {{ {s} = 0.0; {wr} = 1.0; }} "
                f"else {{ {s} = x; {wr} = 0.0; }} }}")
         body = self._events(ins)

@@ -27,7 +27,8 @@ class DiscreteIntegratorEmitter(Emitter):
         return self.var_ref(name, j) if self.width > 1 else self.var_ref(name)
 
     def _init(self, j):
-        return self.param_ref("initial", j) if self.param("initial").size > 1 else self.param_ref("initial")
+        vector = self.param("initial").size > 1
+        return self.param_ref("initial", j) if vector else self.param_ref("initial")
 
     def _clip(self, x):
         lo, hi = self.param_ref("lower_limit"), self.param_ref("upper_limit")

@@ -37,7 +37,7 @@ class DiscretePIDEmitter(Emitter):
     def derive(self):
         b = self.block
         Ts = float(b.Ts)
-        P, N, D, Ki = self.param_ref("P"), self.param_ref("N"), self.param_ref("D"), self.param_ref("I")
+        P, N, D, Ki = (self.param_ref(n) for n in ("P", "N", "D", "I"))
         cI = {"forward_euler": 0.0, "backward_euler": Ts,
               "trapezoidal": Ts / 2}[b.integrator_method]
         g = {"forward_euler": "1.0",

@@ -49,7 +49,8 @@ class MovingAverageEmitter(Emitter):
 
     def _resum(self, j):
         n, w = self.block.window, self.width
-        items = [self.var_ref("buf", i * w + j) if n * w > 1 else self.var_ref("buf") for i in range(n)]
+        items = [self.var_ref("buf", i * w + j) if n * w > 1 else self.var_ref("buf")
+                 for i in range(n)]
         lines = [f"double t = 0.0 + {items[0]};"]
         lines += [f"t = t + {x};" for x in items[1:]]
         lines.append(f"{self._total(j)} = t;")

@@ -20,7 +20,8 @@ class SwitchEmitter(Emitter):
         on_true, ctrl, on_false = ins
         y = outs[0]
         crit = self.block.criterion
-        test = f"{ctrl} != 0.0" if crit == "nonzero" else f"{ctrl} {crit} {self.param_ref('threshold')}"
+        threshold = self.param_ref("threshold")
+        test = f"{ctrl} != 0.0" if crit == "nonzero" else f"{ctrl} {crit} {threshold}"
         lines = [f"if ({test}) {{"]
         lines += [f"    {y[j]} = {on_true[j]};" for j in range(y.width)]
         lines.append("} else {")

@@ -18,7 +18,8 @@ class UnitDelayEmitter(Emitter):
     def start(self):
         if self.cb_width == 1:
             return [f"{self.var_ref('x')} = {self.param_ref('initial')};"]
-        return [f"{self.var_ref('x', j)} = {self.param_ref('initial')};" for j in range(self.cb_width)]
+        initial = self.param_ref("initial")
+        return [f"{self.var_ref('x', j)} = {initial};" for j in range(self.cb_width)]
 
     def output(self, ins, outs):
         y = outs[0]

@@ -66,8 +66,8 @@ class Param:
     `wrap`), pairs (a list of pairs); list (of `items`), record (a mapping with declared
     `fields`), mapping (free keys, values of `items`), union (the first of `options` that
     accepts the value). `min`/`max` bound every number in the value; either may be a
-    `By`. `display` names the colour a control's track shows (hue, saturation, value). Nested declarations (items, fields, options) take no name and no doc of their
-    own beyond what they say.
+    `By`. `display` names the colour a control's track shows (hue, saturation, value).
+    Nested declarations (items, fields, options) are named by their place.
     """
 
     def __init__(self, kind: str, default: Any = _NO_DEFAULT, *, min: float | By | None = None,

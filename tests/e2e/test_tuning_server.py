@@ -21,7 +21,7 @@ from servolink.runtime.build.compiler import compile_file  # noqa: E402
 from servolink.runtime.app.cli import main  # noqa: E402
 from servolink.runtime.run.pacing import PAUSED, RUNNING, STOPPED, Runner, TickStats  # noqa: E402
 from servolink.runtime.tuning.server import MAX_BODY, TuningServer, plain  # noqa: E402
-from tests.paths import REPO
+from tests.paths import REPO  # noqa: E402
 
 THESIS = os.path.join(REPO, "graphs", "red_object_localization.yaml")
 

@@ -61,7 +61,8 @@ def _pins(path):
     for line in _read(path).splitlines():
         line = line.split("#", 1)[0].strip()
         if line:
-            name, op, version = re.fullmatch(r"([A-Za-z0-9_.-]+)\s*(==|<|<=)\s*(\S+)", line).groups()
+            pin = re.fullmatch(r"([A-Za-z0-9_.-]+)\s*(==|<|<=)\s*(\S+)", line)
+            name, op, version = pin.groups()
             pins[name.lower()] = (op, tuple(int(p) for p in version.split(".")))
     return pins
 

@@ -671,7 +671,8 @@ def test_unsupported_block_lists_the_exportable_types(tmp_path):
     assert "Print has no C emitter" in text and "dut/show" in text
     for name in ("DiscretePID", "Counter", "RateTransition", "MovingAverage", "Switch"):
         assert name in text
-    assert set(exportable_types()) >= {"Constant", "Gain", "Sum", "Product", "Saturation", "UnitDelay",
+    assert set(exportable_types()) >= {"Constant", "Gain", "Sum", "Product", "Saturation",
+                                       "UnitDelay",
                              "RateTransition", "Counter", "DiscretePID", "MovingAverage",
                              "Relational", "Switch", "Selector", "Mux", "Demux"}
 

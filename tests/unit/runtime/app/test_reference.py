@@ -50,7 +50,8 @@ def test_a_built_wheel_holds_every_package_folder(tmp_path):
                 rel = os.path.relpath(root, REPO).replace(os.sep, ".")
                 found.add("servolink." + rel)
     assert "servolink.runtime.api" in found and found == held
-    assert any(n.endswith("runtime/tuning/static/app.js") for n in zipfile.ZipFile(wheel).namelist())
+    with zipfile.ZipFile(wheel) as archive:
+        assert any(n.endswith("runtime/tuning/static/app.js") for n in archive.namelist())
 
 
 def test_new_block_in_twenty_lines():
