@@ -121,8 +121,7 @@ def check_transitions(flat: FlatGraph, rates: dict[str, Rate | str]) -> list[Ins
                      "set 'auto_rate_transition: true' at the top of the graph")
         key = (src.path, src.port, dst_rate)
         if key not in inserted:
-            name = f"{src.path}_{src.port}_to_{_rate_tag(dst_rate)}".replace("/", "_")
-            rt_path = f"rt_{name}"
+            rt_path = _transition_name(src, dst_rate, flat.blocks)
             cls = registry.get("RateTransition")
             block = cls(rt_path, {})
             fb = FlatBlock(rt_path, src.where, block, dst_rate, src.where, inserted=True)
@@ -134,6 +133,20 @@ def check_transitions(flat: FlatGraph, rates: dict[str, Rate | str]) -> list[Ins
         transition.destinations.append(f"{path}.{port}")
         flat.drivers[(path, port)] = Source(transition.path, "out", src.where)
     return list(inserted.values())
+
+
+def _transition_name(src: Source, rate: Rate, taken: dict) -> str:
+    """`rt:<source path>:<port>:<rate>` with ':' for '/' (s/a.y to 1 s: rt:s:a:y:1s).
+
+    A block name cannot hold ':', so this never meets a user's block; path components
+    and ports cannot either, so two sources never share a name; two rates printed alike
+    (%g) get ':2', ':3' ... (checked against every block, so nothing is ever replaced)."""
+    name = f"rt:{src.path.replace('/', ':')}:{src.port}:{_rate_tag(rate)}"
+    unique, n = name, 1
+    while unique in taken:
+        n += 1
+        unique = f"{name}:{n}"
+    return unique
 
 
 def _rate_tag(rate: Rate) -> str:
