@@ -106,8 +106,10 @@ class SyntheticStereo(Block):
     )
     resolution = Param("vector", [320, 240], length=2, integer=True, min=8, max=16384,
                        units="px", doc="image size [W, H]")
-    baseline_m = Param("float", 0.0509, min=0.0, units="m", tunable=True,
-                       doc="distance b between the optical centres")
+    baseline_m = Param("float", 0.0509, min=0.0, max=10.0, units="m", tunable=True,
+                       doc="distance b between the optical centres (at most 10 m: wider "
+                           "than any rig on a bench or a vehicle; a huge one overflows the "
+                           "projection)")
     hfov_deg = Param("float", 60.0, min=1.0, max=170.0, units="deg",
                      doc="horizontal field of view")
     frame_rate_hz = Param("float", None, min=0.0, strict_min=True, units="Hz",
@@ -120,10 +122,13 @@ class SyntheticStereo(Block):
                        doc="plain colour or seeded procedural clutter")
     background_color = Param("vector", [96, 96, 96], length=3, min=0, max=255, units="DN",
                              doc="[b, g, r] of the plain background")
-    noise_std = Param("float", 2.0, min=0.0, units="DN", tunable=True,
-                      doc="standard deviation of the additive sensor noise")
-    blur_sigma_px = Param("float", 0.0, min=0.0, units="px", tunable=True,
-                          doc="Gaussian blur (optics) standard deviation; 0: none")
+    noise_std = Param("float", 2.0, min=0.0, max=255.0, units="DN", tunable=True,
+                      doc="standard deviation of the additive sensor noise (at most the "
+                          "8-bit range, 255 DN: beyond it every pixel is clipped noise)")
+    blur_sigma_px = Param("float", 0.0, min=0.0, max=50.0, units="px", tunable=True,
+                          doc="Gaussian blur (optics) standard deviation; 0: none (at most "
+                              "50 px, a defocus past any usable image: OpenCV's kernel is "
+                              "about 8 sigma wide, about 20 ms a 320x240 frame at 50)")
     flicker = Param("record", None, fields={
         "amplitude": Param("float", 0.1, min=0.0, max=1.0),
         "frequency_hz": Param("float", 100.0, min=0.0, units="Hz"),

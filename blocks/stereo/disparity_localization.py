@@ -71,10 +71,12 @@ class DisparityLocalization(Block):
         Out("right_index", "vector", initial=np.zeros(0, int),
             doc="(K,) index of the paired right blob, -1 if none"),
     )
-    baseline_m = Param("float", 0.0509, min=0.0, strict_min=True, units="m", tunable=True,
-                       doc="distance b between the optical centres")
-    focal_px = Param("float", None, min=0.0, strict_min=True, units="px", tunable=True,
-                     doc="focal length; default from hfov_deg and the width")
+    baseline_m = Param("float", 0.0509, min=0.0, strict_min=True, max=10.0, units="m",
+                       tunable=True, doc="distance b between the optical centres (at most "
+                                         "10 m, as SyntheticStereo's)")
+    focal_px = Param("float", None, min=0.0, strict_min=True, max=1e6, units="px",
+                     tunable=True, doc="focal length; default from hfov_deg and the width "
+                                       "(at most 1e6 px: a 0.06 degree field at 1920 px)")
     hfov_deg = Param("float", 60.0, min=0.0, max=179.0, strict_min=True, units="deg",
                      tunable=True, doc="horizontal field of view, used when focal_px is not "
                                        "given")

@@ -29,8 +29,9 @@ class Blur(Block):
                  doc="filter")
     ksize = Param("int", 3, min=1, max=255, units="px", tunable=True,
                  doc="window side (odd for gaussian and median)")
-    sigma = Param("float", 0.0, min=0.0, units="px", tunable=True,
-                  doc="Gaussian standard deviation (0: from ksize)")
+    sigma = Param("float", 0.0, min=0.0, max=255.0, units="px", tunable=True,
+                  doc="Gaussian standard deviation (0: from ksize; at most 255 px, the "
+                      "largest window: the window, not sigma, sets the cost)")
 
     def check(self):
         if self.kind in ("gaussian", "median") and self.ksize % 2 == 0:

@@ -41,8 +41,10 @@ class Morphology(Block):
                 options=(Param("list", items=Param("choice", choices=tuple(OPS))),
                          Param("choice", choices=tuple(OPS))),
                 doc="operations applied in order (one, or a list)")
-    kernel = Param("vector", [3, 3], length=2, min=1, units="px", tunable=True,
-                   doc="structuring element [width, height], integers >= 1")
+    kernel = Param("vector", [3, 3], length=2, min=1, max=127, units="px", tunable=True,
+                   doc="structuring element [width, height], integers from 1 to 127 (wider "
+                       "than any mask cleaning needs; an ellipse costs about k^2 per pixel, "
+                       "some 15 ms a pass at 320x240 and 127 px)")
     shape = Param("choice", "rect", choices=tuple(SHAPES), tunable=True,
                   doc="structuring element shape")
 

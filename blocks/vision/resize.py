@@ -26,10 +26,14 @@ class Resize(Block):
 
     inputs = (In("image", kind="image", doc="any H x W or H x W x C image"),)
     outputs = (Out("image", kind="image", initial=None, doc="resized image"),)
-    width = Param("int", 0, min=0, units="px", tunable=True, doc="output width (0: see doc)")
-    height = Param("int", 0, min=0, units="px", tunable=True, doc="output height (0: see doc)")
-    scale = Param("float", 1.0, min=0.0, strict_min=True, tunable=True,
-                  doc="factor for both sides when width and height are 0")
+    width = Param("int", 0, min=0, max=16384, units="px", tunable=True,
+                  doc="output width (0: see doc; at most 16384 px, the largest camera "
+                      "resolution servolink accepts)")
+    height = Param("int", 0, min=0, max=16384, units="px", tunable=True,
+                   doc="output height (0: see doc; at most 16384 px)")
+    scale = Param("float", 1.0, min=0.0, strict_min=True, max=8.0, tunable=True,
+                  doc="factor for both sides when width and height are 0 (at most 8: a "
+                      "1920x1080 frame becomes 15360x8640, 400 MB)")
     interpolation = Param("choice", "linear", choices=tuple(INTERPOLATIONS), tunable=True,
                           doc="OpenCV interpolation")
 
