@@ -8,6 +8,7 @@ import sys
 from typing import Any
 
 import numpy as np
+from servolink.runtime.api.formatting import check_format
 
 IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".ppm", ".pgm",
                     ".webp")
@@ -48,13 +49,11 @@ def check_folder(block: Any, param: str, folder: str) -> str:
 # -- numbered file patterns ("left_{:04d}.png") ------------------------------------------
 
 def check_pattern(block: Any, param: str, pattern: str, need_field: bool = True) -> None:
-    """A pattern holds exactly one positional integer field, in its file name part."""
+    """A pattern holds exactly one positional integer field, in its file name part (the
+    field's rule, bounded widths included, is runtime.api.formatting's)."""
     example = 'such as "left_{:04d}.png" (one {} field for the frame number)'
-    try:
-        fields = [f for _, f, spec, _ in string.Formatter().parse(pattern) if f is not None]
-    except ValueError as exc:
-        raise block.error(f"{pattern!r} is not a format pattern ({exc})", param=param,
-                          hint=f"accepted: a file name {example}") from None
+    check_format(pattern, {}, param=param, positional=(0, 12345))
+    fields = [f for _, f, _, _ in string.Formatter().parse(pattern) if f is not None]
     if need_field and len(fields) != 1:
         raise block.error(f"{pattern!r} has {len(fields)} {{}} fields, not one", param=param,
                           hint=f"accepted: a file name {example}")
@@ -62,15 +61,7 @@ def check_pattern(block: Any, param: str, pattern: str, need_field: bool = True)
         raise block.error(f"{pattern!r} has a {{}} field, but one fixed file is written",
                           param=param, hint="give a fixed file name such as \"latest.png\", "
                                             "or set last_only: false")
-    if any(f not in ("", "0") for f in fields):
-        raise block.error(f"{pattern!r}: the field must be positional ({{}} or {{:04d}}), "
-                          "not named", param=param, hint=f"accepted: a file name {example}")
-    try:
-        first = pattern.format(0)
-        pattern.format(12345)
-    except (ValueError, IndexError, KeyError) as exc:
-        raise block.error(f"{pattern!r} cannot format a frame number ({exc})", param=param,
-                          hint=f"accepted: a file name {example}") from None
+    first = pattern.format(0)
     if "{" in os.path.dirname(pattern):
         raise block.error(f"{pattern!r}: the number must be in the file name, not in a "
                           "folder name", param=param, hint=f"accepted: a file name {example}")

@@ -17,7 +17,6 @@ error naming the port.
 """
 from __future__ import annotations
 
-import string
 import threading
 import time
 from collections.abc import Callable
@@ -287,26 +286,6 @@ class SerialLink:
 
 
 # -- the common part of the serial device blocks -----------------------------------------
-
-
-def check_template(block: Any, param: str, template: str, fields: dict[str, Any]) -> None:
-    """A str.format template using only the named `fields` (sample values given)."""
-    accepted = ", ".join("{" + f + "}" for f in fields)
-    try:
-        used = [f for _, f, _, _ in string.Formatter().parse(template) if f is not None]
-    except ValueError as exc:
-        raise block.error(f"{template!r} is not a format template ({exc})", param=param,
-                          hint=f"accepted: text with the fields {accepted}, such as "
-                               f"{next(iter(fields))!r}") from None
-    unknown = [f for f in used if f.split(".")[0].split("[")[0] not in fields]
-    if unknown:
-        raise block.error(f"{template!r} uses the field {{{unknown[0]}}}", param=param,
-                          hint=f"accepted fields: {accepted}")
-    try:
-        template.format(**fields)
-    except (ValueError, KeyError, IndexError, TypeError) as exc:
-        raise block.error(f"{template!r} cannot format {fields} ({exc})", param=param,
-                          hint=f"accepted: text with the fields {accepted}") from None
 
 
 class SerialBlock(Block):

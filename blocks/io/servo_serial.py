@@ -2,10 +2,11 @@ import math
 
 import numpy as np
 from servolink.runtime.api.block import In, Out
+from servolink.runtime.api.formatting import check_format, render
 from servolink.runtime.api.params import Param
 
 from . import firmata
-from .serial_link import SerialBlock, check_template
+from .serial_link import SerialBlock
 
 
 class ServoSerial(SerialBlock):
@@ -121,9 +122,9 @@ class ServoSerial(SerialBlock):
                                  param="min_pulse_us", hint="e.g. 544 and 2400 (the "
                                                             "Arduino Servo defaults)")
         else:
-            check_template(self, "template", self.template,
-                           {"channel": channels[0], "angle": 90.0, "index": 0})
-            check_template(self, "init", self.init, {})
+            check_format(self.template, {"channel": channels[0], "angle": 90.0, "index": 0},
+                         param="template")
+            check_format(self.init, {}, param="init")
 
     def start(self):
         channels = self._channels()
@@ -168,7 +169,7 @@ class ServoSerial(SerialBlock):
 
     def _encode_line(self, channel, angle):
         index = self._pins.index(channel)
-        return self.template.format(channel=channel, angle=angle, index=index).encode()
+        return render(self.template, channel=channel, angle=angle, index=index).encode()
 
     # -- the command path ---------------------------------------------------------------
     def _quantize(self, values):

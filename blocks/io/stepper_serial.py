@@ -2,9 +2,10 @@ import math
 
 import numpy as np
 from servolink.runtime.api.block import In, Out
+from servolink.runtime.api.formatting import check_format, render
 from servolink.runtime.api.params import Param
 
-from .serial_link import SerialBlock, check_template
+from .serial_link import SerialBlock
 
 PAPER_TEMPLATES = [{"cw": "a{steps}", "ccw": "b{steps}"}, {"cw": "c{steps}", "ccw": "d{steps}"}]
 
@@ -74,9 +75,10 @@ class StepperSerial(SerialBlock):
     def check(self):
         for i, motor in enumerate(self._motors()):
             for key in ("cw", "ccw"):
-                check_template(self, "templates", motor[key], {"steps": 1, "motor": i})
+                check_format(motor[key], {"steps": 1, "motor": i}, param="templates",
+                             where=f"motor {i} {key}")
         for name in ("end", "aux_on", "aux_off", "safe_command"):
-            check_template(self, name, getattr(self, name), {})
+            check_format(getattr(self, name), {}, param=name)
 
     def start(self):
         self._n = len(self._motors())
@@ -94,7 +96,7 @@ class StepperSerial(SerialBlock):
         if value == 0:
             return b""
         motor = self._motors()[channel]
-        text = motor["cw" if value > 0 else "ccw"].format(steps=abs(value), motor=channel)
+        text = render(motor["cw" if value > 0 else "ccw"], steps=abs(value), motor=channel)
         return (text + self.end).encode()
 
     def _steps(self, steps):

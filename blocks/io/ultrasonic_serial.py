@@ -4,9 +4,10 @@ import threading
 import time
 
 from servolink.runtime.api.block import Out
+from servolink.runtime.api.formatting import check_format
 from servolink.runtime.api.params import Param
 
-from .serial_link import SerialBlock, check_template
+from .serial_link import SerialBlock
 
 
 class UltrasonicSerial(SerialBlock):
@@ -67,7 +68,7 @@ class UltrasonicSerial(SerialBlock):
         if self.min_m > self.max_m:
             raise self.error(f"min_m {self.min_m:g} is above max_m {self.max_m:g}",
                              param="min_m", hint="give min_m <= max_m")
-        check_template(self, "request", self.request, {})
+        check_format(self.request, {}, param="request")
 
     def start(self):
         self._compiled = self._regex()

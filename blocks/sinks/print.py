@@ -2,6 +2,7 @@ import numbers
 
 import numpy as np
 from servolink.runtime.api.block import Block, In
+from servolink.runtime.api.formatting import check_spec
 from servolink.runtime.api.params import Param
 
 
@@ -21,12 +22,7 @@ class Print(Block):
     format = Param("str", "", doc="format spec for numbers, such as \".4f\"")
 
     def check(self):
-        try:
-            format(1.5, self.format)
-        except ValueError as exc:
-            raise self.error(f"{self.format!r} is not a format spec ({exc})", param="format",
-                             hint="accepted: a Python format spec such as \".4f\", \"g\" "
-                                  "or \"8.3e\"") from None
+        check_spec(self.format, param="format")
 
     def start(self):
         self._label = self.path if self.label is None else self.label

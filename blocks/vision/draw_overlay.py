@@ -3,6 +3,7 @@ import math
 import cv2
 import numpy as np
 from servolink.runtime.api.block import Block, In, Out
+from servolink.runtime.api.formatting import check_format, render
 from servolink.runtime.api.params import Param
 
 from ._buffers_and_checks import describe, reuse
@@ -95,12 +96,7 @@ class DrawOverlay(Block):
                          doc="equivalent-diameter circles (when diameters_sq is connected)")
 
     def check(self):
-        try:
-            self.label.format(**_FIELDS)
-        except (KeyError, IndexError, ValueError) as exc:
-            raise self.error(f"{self.label!r} is not a usable format ({exc})", param="label",
-                             hint="use the fields {x} {y} {z} (m), {x_cm} {y_cm} {z_cm}, "
-                                  "{i}, {u}, {v}, e.g. 'Z {z:.2f} m'") from None
+        check_format(self.label, _FIELDS, param="label")
 
     def start(self):
         self._buf = None
@@ -137,8 +133,8 @@ class DrawOverlay(Block):
                 if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
                     continue
                 u, v = float(centroids[k][0]), float(centroids[k][1])
-                text = self.label.format(x=x, y=y, z=z, x_cm=100 * x, y_cm=100 * y,
-                                         z_cm=100 * z, i=k, u=u, v=v)
+                text = render(self.label, x=x, y=y, z=z, x_cm=100 * x, y_cm=100 * y,
+                              z_cm=100 * z, i=k, u=u, v=v)
                 # Beside the object, but kept inside the frame so no label is cut off.
                 origin, scale = fit_label(text, (round(u) + 6, round(v) - 6), out.shape,
                                           self.font_scale, t)
