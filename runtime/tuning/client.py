@@ -4,6 +4,11 @@ Requests use only the standard library (urllib, json), so the client installs no
 `watch` streams over the server's WebSocket and needs aiohttp (the `tune` extra). Every
 refusal from the server is printed as `error: message; hint` with exit status 2 (the CLI
 turns the GraphError raised here into that), as is a server that cannot be reached.
+
+The server wants its per-run secret on every API request (docs/tuning-api.md, Security):
+this client is not a browser, so it reads it once from GET /api/secret (which the server
+refuses to browsers; the token, when the server has one, still goes first) and sends it
+as X-Servolink-Secret. A server that has no /api/secret (404) gets no secret.
 """
 from __future__ import annotations
 
@@ -34,10 +39,25 @@ class Client:
         self.base = urllib.parse.urlunsplit((parts.scheme, parts.netloc,
                                              parts.path.rstrip("/"), "", ""))
         self.timeout = timeout
+        self.secret: str | None = None  # read from GET /api/secret at the first request
+        self._status: int | None = None  # of the last refusal
+
+    def _secret(self) -> str:
+        if self.secret is None:
+            try:
+                self.secret = str(self.request("GET", "/api/secret", secret=False)["secret"])
+            except GraphError:
+                if self._status != 404:
+                    raise
+                self.secret = ""  # an older server: no secret
+            except (KeyError, TypeError):
+                raise GraphError(f"{self.base}/api/secret did not give a secret",
+                                 hint="is this a servolink tuning server?") from None
+        return self.secret
 
     # -- HTTP ---------------------------------------------------------------------------
     def request(self, method: str, path: str, body: Any = None,
-                query: dict[str, str] | None = None) -> Any:
+                query: dict[str, str] | None = None, secret: bool = True) -> Any:
         import urllib.error  # here, not at the top: the CLI imports this module to parse
         import urllib.request
 
@@ -49,6 +69,8 @@ class Client:
             req.add_header("Content-Type", "application/json")
         if self.token:
             req.add_header("Authorization", f"Bearer {self.token}")
+        if secret and self._secret():
+            req.add_header("X-Servolink-Secret", self.secret)
         try:
             with urllib.request.urlopen(req, timeout=self.timeout) as reply:
                 raw = reply.read()
@@ -65,6 +87,7 @@ class Client:
                              hint="is this a servolink tuning server?") from None
 
     def _refusal(self, exc) -> GraphError:
+        self._status = exc.code
         try:
             reply = json.loads(exc.read().decode("utf-8"))
         except (UnicodeDecodeError, json.JSONDecodeError, OSError):
@@ -198,6 +221,8 @@ def cmd_watch(client: Client, names: list[str], rate_hz: float, count: int | Non
 
     async def stream() -> int:
         headers = {"Authorization": f"Bearer {client.token}"} if client.token else {}
+        if client._secret():
+            headers["X-Servolink-Secret"] = client.secret
         seen = 0
         timeout = aiohttp.ClientTimeout(total=None, connect=client.timeout)
         async with aiohttp.ClientSession(timeout=timeout) as session:

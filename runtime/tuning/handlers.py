@@ -52,15 +52,17 @@ class Api:
 
     # -- the page ----------------------------------------------------------------
     async def page(self, request: web.Request) -> web.StreamResponse:
-        index = STATIC / "index.html"
-        if index.is_file():
-            response: web.StreamResponse = web.FileResponse(index)
-        else:
-            response = web.Response(
-                text="<!doctype html><title>servolink</title><p>The dashboard is not "
-                     "installed (runtime/tuning/static/index.html). The API: "
-                     "<a href='/api/model'>/api/model</a>.", content_type="text/html")
-        response.headers["Cache-Control"] = "no-cache"
+        """The dashboard, with the run's secret in a <meta> element: only a page of this
+        origin can read it (docs/tuning-api.md, Security)."""
+        try:
+            text = (STATIC / "index.html").read_text(encoding="utf-8")
+        except OSError:
+            text = ("<!doctype html><title>servolink</title><p>The dashboard is not "
+                    "installed (runtime/tuning/static/index.html). The API: "
+                    "<a href='/api/model'>/api/model</a>.")
+        text = text.replace('<meta name="servolink-secret" content="">',
+                            f'<meta name="servolink-secret" content="{self.gate.secret}">')
+        response = web.Response(text=text, content_type="text/html")
         gate = self.gate
         if gate.require_token and request.query.get("token"):  # for /static/* and scripts
             response.set_cookie("servolink_token", gate.token, httponly=True,
@@ -70,13 +72,22 @@ class Api:
     async def static(self, request: web.Request) -> web.StreamResponse:
         tail = request.match_info["tail"]
         root = STATIC.resolve()
-        try:
-            path = (root / tail).resolve()
-        except (OSError, ValueError):
-            path = root
-        if not path.is_relative_to(root) or not path.is_file():
-            raise ApiError(404, f"no file '/static/{tail[:100]}'", hint="the dashboard's files")
+        path = None
+        if len(tail) <= 200 and "\0" not in tail:
+            try:
+                candidate = (root / tail).resolve()
+                if candidate.is_relative_to(root) and candidate.is_file():
+                    path = candidate
+            except (OSError, ValueError):  # a name too long for the file system ...
+                path = None
+        if path is None:
+            raise ApiError(404, f"no file '/static/{tail[:60]}'", hint="the dashboard's files")
         return web.FileResponse(path)
+
+    async def get_secret(self, request: web.Request) -> web.Response:
+        """The run's secret, for clients that are not a browser (the gate refuses this
+        request when it carries an Origin or Sec-Fetch-* header)."""
+        return json_reply({"secret": self.gate.secret, "header": "X-Servolink-Secret"})
 
     # -- model and parameters --------------------------------------------------------
     def _describe_model(self) -> dict:
@@ -246,6 +257,7 @@ class Api:
         stats = self.stats
         return json_reply({**self._tick_fields(), "fps": stats.fps(),
                            "version": self.sim.version, "ticks": stats.ticks,
+                           "rolled_back": [list(r) for r in self.sim.rolled_back],
                            "skipped": stats.skipped, "rates": stats.snapshot(),
                            "devices": plain(stats.device_stats()),
                            "requests": self.gate.requests, "refused": self.gate.refused,

@@ -23,8 +23,9 @@ from ..run.scheduler import Simulator
 from .handlers import Api
 from .monitor import Monitor
 from .names import Names
+from .protocol import HEADER_TIMEOUT, MAX_CONNECTIONS, Limits, protocol_factory
 from .replies import plain
-from .security import MAX_BODY, Gate
+from .security import MAX_BODY, Gate, add_security_headers
 from .streams import Streams
 
 # MAX_BODY and plain are part of this module's interface (tests and tools import them
@@ -41,13 +42,16 @@ class TuningServer:
 
     def __init__(self, sim: Simulator, runner: Runner, host: str = "127.0.0.1",
                  port: int = 8765, token: str | None = None,
-                 require_token: bool | None = None):
+                 require_token: bool | None = None, header_timeout: float = HEADER_TIMEOUT,
+                 max_connections: int = MAX_CONNECTIONS):
         self.sim = sim
         self.model = sim.model
         self.runner = runner
         self.host = host
         self.port = port
         self.gate = Gate(host, token, require_token)
+        self.header_timeout = header_timeout
+        self.limits = Limits(max_connections)
         if runner.stats is None:
             runner.stats = TickStats(sim)
         self.stats = runner.stats
@@ -112,7 +116,9 @@ class TuningServer:
         self._stopping = asyncio.Event()
         api, streams = self.api, self.streams
         app = web.Application(middlewares=[self.gate.middleware], client_max_size=MAX_BODY)
+        app.on_response_prepare.append(self._headers)
         app.router.add_get("/", api.page)
+        app.router.add_get("/api/secret", api.get_secret)
         app.router.add_get("/static/{tail:.*}", api.static)
         app.router.add_get("/api/model", api.get_model)
         app.router.add_get("/api/params", api.get_params)
@@ -124,16 +130,24 @@ class TuningServer:
         app.router.add_get("/api/preview.jpg", streams.preview_jpg)
         app.router.add_post("/api/save", api.post_save)
         runner = web.AppRunner(app, access_log=None, handle_signals=False,
-                               shutdown_timeout=2.0)
+                               shutdown_timeout=2.0, keepalive_timeout=self.header_timeout)
         await runner.setup()
-        site = web.TCPSite(runner, self.host, self.port, backlog=256)
-        await site.start()
-        sockets = site._server.sockets if site._server else []
+        assert runner.server is not None
+        # our own listener, not web.TCPSite: its connections are protocol.GuardedHandler
+        listener = await asyncio.get_running_loop().create_server(
+            protocol_factory(runner.server, self.limits, self.header_timeout),
+            self.host, self.port, backlog=256, reuse_address=True)
+        sockets = listener.sockets or []
         if sockets:
             self.port = sockets[0].getsockname()[1]
         self._ready.set()
         try:
             await self._stopping.wait()
         finally:
+            listener.close()
             await self.streams.close()
             await runner.cleanup()
+
+    @staticmethod
+    async def _headers(request: web.Request, response: web.StreamResponse) -> None:
+        add_security_headers(response, request.path)

@@ -93,6 +93,8 @@ class Server:
 
     def request(self, path: str) -> dict:
         headers = {"Authorization": f"Bearer {self.token}"} if self.token else {}
+        if path != "/api/secret":  # the run's secret, as a client that is no browser reads it
+            headers["X-Servolink-Secret"] = self.request("/api/secret")["secret"]
         with urllib.request.urlopen(urllib.request.Request(self.url + path, headers=headers),
                                     timeout=5) as reply:
             return json.load(reply)

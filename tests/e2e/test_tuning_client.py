@@ -236,7 +236,7 @@ def test_connection_refused_is_a_clear_message(capsys):
 
 def test_a_server_that_is_not_a_tuning_server(stub, capsys):
     code, _, err = tune(capsys, stub.url + "/text", "list")
-    assert code == 2 and err == (f"error: {stub.url}/text/api/model did not answer with "
+    assert code == 2 and err == (f"error: {stub.url}/text/api/secret did not answer with "
                                  "JSON; is this a servolink tuning server?\n")
     code, _, err = tune(capsys, stub.url + "/plain", "get", "pid.P")
     assert code == 2 and err == ("error: the server answered 404 Not Found; is this a "

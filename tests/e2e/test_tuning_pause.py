@@ -58,8 +58,11 @@ def _until(condition, tries=30_000):
 
 def _request(base, path, body=None):
     data = None if body is None else json.dumps(body).encode()
+    with urllib.request.urlopen(base + "/api/secret", timeout=30) as reply:
+        secret = json.loads(reply.read())["secret"]  # what a client that is no browser reads
     req = urllib.request.Request(base + path, data=data,
-                                 headers={"Content-Type": "application/json"},
+                                 headers={"Content-Type": "application/json",
+                                          "X-Servolink-Secret": secret},
                                  method="GET" if data is None else "POST")
     with urllib.request.urlopen(req, timeout=30) as reply:
         return json.loads(reply.read())

@@ -53,6 +53,7 @@ class Live:
         self.server = TuningServer(self.sim, self.runner, port=0, token=token,
                                    require_token=require_token).start()
         self.base = f"http://127.0.0.1:{self.server.port}"
+        self.secret = self.server.gate.secret  # what the page (or GET /api/secret) gives
         self.thread = threading.Thread(target=self.runner.run, daemon=True)
         self.thread.start()
         deadline = time.monotonic() + 10
@@ -64,6 +65,9 @@ class Live:
         headers = dict(headers or {})
         if self.server.token and "Authorization" not in headers:
             headers["Authorization"] = f"Bearer {self.server.token}"
+        headers.setdefault("X-Servolink-Secret", self.secret)
+        if data is not None:
+            headers.setdefault("Content-Type", "application/json")
         req = urllib.request.Request(self.base + path, data=data, headers=headers,
                                      method=method or ("POST" if data is not None else "GET"))
         try:
@@ -186,7 +190,8 @@ def test_concurrent_requests_never_show_half_a_request(gains):
         for i in range(25):
             v = 10.0 * offset + i + 0.5
             async with session.post(gains.base + "/api/params",
-                                    json={"set": {"g1.k": v, "g2.k": 2 * v}}) as reply:
+                                    json={"set": {"g1.k": v, "g2.k": 2 * v}},
+                                    headers={"X-Servolink-Secret": gains.secret}) as reply:
                 assert reply.status == 200, await reply.text()
 
     async def run():
@@ -268,6 +273,14 @@ def _hostile_requests():
         ("POST", "/api/params", json.dumps({"set": {"baseline_m": 0.05}}).encode(),
          {"Origin": "http://evil.example"}),
         ("GET", "/api/model", None, {"Host": "evil.example"}),
+        ("GET", "/api/model", None, {"Host": "127.0.0.1:1@evil.example"}),
+        # issue 11: an opaque origin, a body not declared JSON, no or a wrong secret
+        ("POST", "/api/params", json.dumps({"set": {"baseline_m": 0.05}}).encode(),
+         {"Origin": "null"}),
+        ("POST", "/api/run", b'{"action": "stop"}', {"Content-Type": "text/plain"}),
+        ("POST", "/api/params", json.dumps({"set": {"baseline_m": 0.05}}).encode(),
+         {"X-Servolink-Secret": ""}),
+        ("POST", "/api/save", b"{}", {"X-Servolink-Secret": "wrong"}),
         # missing or wrong token
         ("GET", "/api/model", None, {"Authorization": ""}),
         ("POST", "/api/params", json.dumps({"set": {"baseline_m": 0.05}}).encode(),
@@ -292,7 +305,9 @@ def test_a_thousand_hostile_requests_are_refused_and_change_nothing(thesis, coun
 
     async def send(session, i):
         method, path, body, headers = cases[i % len(cases)]
-        headers = {"Authorization": f"Bearer {live.server.token}", **headers}
+        headers = {"Authorization": f"Bearer {live.server.token}",
+                   "X-Servolink-Secret": live.secret, "Content-Type": "application/json",
+                   **headers}
         if not headers["Authorization"]:
             del headers["Authorization"]
         async with session.request(method, live.base + path, data=body,
@@ -335,7 +350,8 @@ def test_a_token_server_refuses_requests_without_it(gains, write_graph):
         assert info.value.code == 401
         assert "token" in json.loads(info.value.read())["error"]
         assert live.request("/api/model")[0] == 200  # bearer
-        with urllib.request.urlopen(url + f"?token={live.server.token}", timeout=5) as reply:
+        with urllib.request.urlopen(url + f"?token={live.server.token}&secret={live.secret}",
+                                    timeout=5) as reply:
             assert reply.status == 200
         assert live.server.url.endswith(f"?token={live.server.token}")
     finally:
@@ -347,7 +363,7 @@ def test_a_token_server_refuses_requests_without_it(gains, write_graph):
 def test_watch_streams_decimated_values(thesis):
     live = thesis
     url = (live.base.replace("http", "ws") + "/api/watch?signals=localize.count,localize.xyz"
-           f"&rate_hz=5&token={live.server.token}")
+           f"&rate_hz=5&token={live.server.token}&secret={live.secret}")
 
     async def run():
         async with aiohttp.ClientSession() as session:
@@ -396,7 +412,7 @@ def test_preview_jpeg_and_mjpeg_stream(thesis):
         async with aiohttp.ClientSession() as session:
             start = time.monotonic()
             async with session.get(live.base + f"/api/preview?fps=2&token={live.server.token}"
-                                   ) as reply:
+                                   f"&secret={live.secret}") as reply:
                 assert reply.status == 200
                 assert reply.headers["Content-Type"].startswith("multipart/x-mixed-replace")
                 buffer = b""

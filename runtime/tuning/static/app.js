@@ -5,12 +5,15 @@
  * all the changes of one gesture in one request, so they apply at the same tick); signals
  * come in over the /api/watch WebSocket; /api/stats is polled. A ?token=T in the page's
  * URL is sent on every request (Authorization header for fetch, ?token= for the
- * WebSocket and the preview image).
+ * WebSocket and the preview image), and so is the run's secret, which the server puts in
+ * this page's <meta name="servolink-secret"> (X-Servolink-Secret header for fetch,
+ * ?secret= for the WebSocket and the preview image): docs/tuning-api.md, Security.
  */
 "use strict";
 
 (() => {
   const TOKEN = new URLSearchParams(location.search).get("token");
+  const SECRET = (document.querySelector('meta[name="servolink-secret"]') || {}).content || "";
   const DEBOUNCE_MS = 120;
   const STATS_MS = 1000;
   const WATCH_HZ = 10;
@@ -40,9 +43,10 @@
   const slug = (name) => name.replace(/[^A-Za-z0-9_]+/g, "-");
 
   // -- talking to the server ----------------------------------------------------------
-  function withToken(url) {
-    if (!TOKEN) return url;
-    return url + (url.includes("?") ? "&" : "?") + "token=" + encodeURIComponent(TOKEN);
+  function withToken(url) {  // the secret and the token, for a WebSocket or an <img>
+    const add = (u, key, value) =>
+      value ? u + (u.includes("?") ? "&" : "?") + key + "=" + encodeURIComponent(value) : u;
+    return add(add(url, "secret", SECRET), "token", TOKEN);
   }
 
   class ApiError extends Error {
@@ -55,7 +59,7 @@
   }
 
   async function api(path, body) {
-    const opts = {headers: {}, cache: "no-store"};
+    const opts = {headers: {"X-Servolink-Secret": SECRET}, cache: "no-store"};
     if (TOKEN) opts.headers.Authorization = "Bearer " + TOKEN;
     if (body !== undefined) {
       opts.method = "POST";
@@ -744,8 +748,11 @@
       const legendKey = series.map((s) => s.label).join("|");
       if (series.length > 1 && this.legend.dataset.key !== legendKey) {
         this.legend.dataset.key = legendKey;
-        this.legend.replaceChildren(...series.map((s, i) => el("span", {class: "legend-item"},
-          el("i", {style: `background:${SERIES_COLORS[i % SERIES_COLORS.length]}`}), s.label)));
+        this.legend.replaceChildren(...series.map((s, i) => {
+          const swatch = el("i");  // CSSOM, not a style attribute (the page's CSP)
+          swatch.style.background = SERIES_COLORS[i % SERIES_COLORS.length];
+          return el("span", {class: "legend-item"}, swatch, s.label);
+        }));
       }
     }
   }
