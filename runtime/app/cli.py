@@ -49,6 +49,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise GraphError(f"--duration {args.duration} is not a time >= 0")
     if args.token is not None and args.tune is None:
         raise GraphError("--token needs --tune [HOST:]PORT")
+    if args.token_file is not None and args.tune is None:
+        raise GraphError("--token-file needs --tune [HOST:]PORT")
+    if args.token is not None and args.token_file is not None:
+        raise GraphError("give --token or --token-file, not both")
     tune = _parse_tune(args.tune) if args.tune is not None else None
     if tune is not None:
         from ..tuning import require_aiohttp
@@ -87,7 +91,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     stats = None
     try:
         if tune is not None:
-            ran, stats = _run_tuned(sim, tune, args.token, steps, keep_series=bool(args.log))
+            ran, stats = _run_tuned(sim, tune, args.token, steps, keep_series=bool(args.log),
+                                    token_file=args.token_file)
         elif args.mode == "realtime":
             ran, stats = _run_realtime(sim, steps, keep_series=bool(args.log),
                                        follow=_follower(model, args.follow))
@@ -185,13 +190,53 @@ def _finish_recording(session: Any, sim: Any, model: Any) -> None:
           f"{counted(len(keep), 'signal')} to {session.folder}", file=sys.stderr)
 
 
+def _tune_token(token: str | None, token_file: str | None) -> tuple[str | None, str]:
+    """The server's token and where it came from: --token, else $SERVOLINK_TOKEN, else
+    --token-file (read when it exists; else a new random token written there, mode 0600),
+    else None (the server makes one when its host is not loopback)."""
+    import secrets
+
+    if token is not None:
+        return token, "given with --token"
+    if os.environ.get("SERVOLINK_TOKEN"):
+        return os.environ["SERVOLINK_TOKEN"], "from $SERVOLINK_TOKEN"
+    if token_file is None:
+        return None, "generated"
+    path = os.path.abspath(os.path.expanduser(token_file))
+    try:
+        with open(path, encoding="utf-8") as handle:
+            text = handle.read().strip()
+        if not text:
+            raise GraphError(f"--token-file {token_file}: the file is empty",
+                             hint="delete it to have a token generated there")
+        return text, f"in {path}"
+    except FileNotFoundError:
+        pass
+    except OSError as exc:
+        raise GraphError(f"--token-file {token_file}: cannot read it: {exc.strerror}") from None
+    text = secrets.token_urlsafe(24)
+    try:
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+        with os.fdopen(fd, "w", encoding="utf-8") as handle:
+            handle.write(text + "\n")
+    except OSError as exc:
+        raise GraphError(f"--token-file {token_file}: cannot write it: {exc.strerror}",
+                         hint="a file in a folder you can write") from None
+    return text, f"generated, written to {path} (mode 0600)"
+
+
 def _run_tuned(sim: Any, tune: tuple[str, int], token: str | None, steps: int | None,
-               keep_series: bool) -> tuple[int, Any]:
+               keep_series: bool, token_file: str | None = None) -> tuple[int, Any]:
     """Run paced in real time with the tuning server until stopped (or `steps` ticks);
-    the statistics are printed at the end, as with --mode realtime."""
+    the statistics are printed at the end, as with --mode realtime.
+
+    The token goes into the printed address only when standard error is a terminal: under
+    a service manager it would land in the journal (docs/tuning-api.md, Security)."""
     from ..run.pacing import Runner
     from ..tuning.server import TuningServer
 
+    token, source = _tune_token(token, token_file)
     stats = _tick_stats(sim, keep_series)
     runner = Runner(sim, stats, steps=steps)
     host, port = tune
@@ -200,9 +245,15 @@ def _run_tuned(sim: Any, tune: tuple[str, int], token: str | None, steps: int | 
     except OSError as exc:
         raise GraphError(f"--tune {host}:{port}: cannot listen: {exc.strerror or exc}",
                          hint="choose another port, or 0 for any free one") from None
-    print(f"tuning server: {server.url}  (Ctrl-C stops the run)", file=sys.stderr)
-    if server.token and token is None:
-        print(f"token: {server.token}", file=sys.stderr)
+    url = server.url
+    if server.token and not sys.stderr.isatty():
+        url = url.split("?", 1)[0]
+        if source == "generated":
+            source = ("generated, not shown: standard error is not a terminal; give "
+                      "--token-file PATH or $SERVOLINK_TOKEN to know it")
+        url += f"  (a token is required: {source}; the address with ?token=T opens the " \
+               "dashboard)"
+    print(f"tuning server: {url}  (Ctrl-C stops the run)", file=sys.stderr)
     try:
         return runner.run(), stats
     finally:
@@ -353,8 +404,13 @@ def build_parser() -> argparse.ArgumentParser:
                      help="single: every rate group in one thread (default); multi: each "
                           "rate group in its own thread, rate transitions double-buffered, "
                           "same logged values (docs/realtime.md)")
-    run.add_argument("--token", help="the token --tune requires (default: generated and "
-                                     "printed when the host is not loopback)")
+    run.add_argument("--token", help="the token --tune requires (default: "
+                                     "$SERVOLINK_TOKEN, else --token-file, else generated "
+                                     "when the host is not loopback); visible to every user "
+                                     "in ps: prefer $SERVOLINK_TOKEN or --token-file")
+    run.add_argument("--token-file", metavar="PATH",
+                     help="with --tune: read the token from PATH, or, when PATH does not "
+                          "exist, write a generated one there (mode 0600)")
     run.add_argument("--record", metavar="DIR",
                      help="record the image sources' frames (lossless PNG), their timestamps "
                           "and the non-image signals to DIR, for --replay (docs/record-replay.md)")

@@ -8,6 +8,11 @@ relative output files (out/...) and relative --log/--record paths land there. A 
 for /etc/systemd/system (written where -o says: installing it there needs root). The unit
 is named after its file; the options for `servolink run` are checked with run's own
 parser before they go into ExecStart.
+
+A token never goes on the unit's command line (ExecStart is readable by every user, and
+so is the process's command line in ps): `--token T` in --run-args is refused, and a
+--tune off loopback gets `--token-file ~/.config/servolink/NAME.token`, which the first
+start writes (mode 0600) and later starts read (docs/raspberry-pi.md).
 """
 from __future__ import annotations
 
@@ -57,7 +62,7 @@ def unit_name(graph: str, name: str | None, output: str | None = None) -> str:
 # inputs from the folder install-service was typed in, the outputs from the unit's output
 # folder (its WorkingDirectory)
 INPUT_OPTIONS = ("--target", "--params", "--replay")
-OUTPUT_OPTIONS = ("--log", "--record")
+OUTPUT_OPTIONS = ("--log", "--record", "--token-file")
 PATH_OPTIONS = INPUT_OPTIONS + OUTPUT_OPTIONS
 
 
@@ -106,6 +111,38 @@ def check_run_args(run_parser: argparse.ArgumentParser, graph: str,
     probe.parse_args([graph, *run_args])
 
 
+def option_value(run_args: list[str], option: str) -> str | None:
+    """The value of `option` in run_args (`--opt V` or `--opt=V`), or None."""
+    for i, arg in enumerate(run_args):
+        if arg == option and i + 1 < len(run_args):
+            return run_args[i + 1]
+        if arg.startswith(option + "="):
+            return arg[len(option) + 1:]
+    return None
+
+
+def token_file_for(run_args: list[str], unit: str) -> tuple[list[str], str | None]:
+    """run_args with a --token-file for a --tune off loopback, and the token file's path
+    (None when the run needs no token file). --token is refused: ExecStart is public."""
+    from ..tuning.security import is_loopback
+    from .cli import _parse_tune
+
+    if option_value(run_args, "--token") is not None:
+        raise GraphError("--run-args: --token would put the token in the unit's command "
+                         "line, which every user can read (systemctl show, ps)",
+                         hint="use --token-file PATH (the default for a --tune off "
+                              "loopback), or Environment=SERVOLINK_TOKEN=... in a drop-in "
+                              "only root can read (systemctl edit)")
+    tune = option_value(run_args, "--tune")
+    given = option_value(run_args, "--token-file")
+    if given is not None:
+        return run_args, given
+    if tune is None or is_loopback(_parse_tune(tune)[0]):
+        return run_args, None
+    path = os.path.join(os.path.expanduser("~"), ".config", "servolink", unit + ".token")
+    return run_args + ["--token-file", path], path
+
+
 def unit_text(graph: str, run_args: list[str], system: bool = False,
               description: str | None = None, output_dir: str | None = None) -> str:
     graph = os.path.abspath(graph)
@@ -146,6 +183,7 @@ def install_service(graph: str, output: str | None = None, name: str | None = No
     if run_parser is not None:
         check_run_args(run_parser, graph, run_args)
     unit = unit_name(graph, name, output)
+    run_args, token_file = token_file_for(run_args, unit)
     folder = "/etc/systemd/system" if system else \
         os.path.join(os.path.expanduser("~"), ".config", "systemd", "user")
     if output is None:
@@ -179,4 +217,8 @@ def install_service(graph: str, output: str | None = None, name: str | None = No
     if not system:
         commands.append(f"sudo loginctl enable-linger {getpass.getuser()}  "
                         "# start at boot without a login")
+    if token_file is not None:
+        path = os.path.abspath(os.path.join(output_dir, os.path.expanduser(token_file)))
+        commands.append(f"cat {shlex.quote(path)}  # the tuning token (written at the first "
+                        "start, mode 0600): open the dashboard as http://HOST:PORT/?token=T")
     return output, commands

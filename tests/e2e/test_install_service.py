@@ -90,3 +90,19 @@ def test_outputs_go_where_it_was_typed_or_to_output_dir(tmp_path):
     assert f"WorkingDirectory={state}" in lines
     exec_start = next(x for x in lines if x.startswith("ExecStart="))
     assert exec_start.endswith(f"run {THESIS} --log {state / 'run.npz'} --record {state / 'rec'}")
+
+
+def test_a_token_never_goes_on_the_units_command_line(tmp_path):
+    """Issue 11, item 3: --token is refused; a --tune off loopback gets a token file."""
+    result = _install("--run-args=--tune 0.0.0.0:8080 --token s3cret", cwd=tmp_path)
+    assert result.returncode == 2 and "--token" in result.stderr, result.stderr
+    assert "s3cret" not in "".join(p.read_text() for p in tmp_path.rglob("*.service"))
+    unit = tmp_path / "robot.service"
+    result = _install("-o", str(unit), "--run-args=--tune 0.0.0.0:8080", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    token_file = tmp_path / ".config" / "servolink" / "robot.token"
+    exec_start = next(line for line in _unit_lines(unit) if line.startswith("ExecStart="))
+    assert exec_start.endswith(f"--tune 0.0.0.0:8080 --token-file {token_file}"), exec_start
+    assert f"cat {token_file}" in result.stdout
+    result = _install("-o", str(unit), "--run-args=--tune 127.0.0.1:8080", cwd=tmp_path)
+    assert "--token-file" not in unit.read_text()  # loopback: no token needed

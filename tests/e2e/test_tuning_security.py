@@ -9,7 +9,12 @@ import base64
 import http.client
 import json
 import os
+import pty
+import re
 import socket
+import stat
+import subprocess
+import sys
 import threading
 import time
 
@@ -322,3 +327,108 @@ def test_parser_errors_are_json(live):
         assert head[:9] in (b"HTTP/1.0 ", b"HTTP/1.1 ") and head[9:10] == b"4", got[:300]
         assert b"application/json" in head, got[:300]
         assert "error" in json.loads(body), body
+
+
+# ------------------------------------------------------------------ item 3: the token
+
+def _servolink() -> list[str]:
+    script = os.path.join(os.path.dirname(sys.executable), "servolink")
+    if os.path.exists(script):
+        return [script]
+    return [sys.executable, "-m", "servolink.runtime.app.cli"]
+
+
+def _run_cli(args, tty=False, env=None, cwd=None):
+    """`servolink run ...` in a subprocess; its standard error a pseudo-terminal or a
+    pipe; returns (exit status, standard error)."""
+    command = _servolink() + ["run", *args]
+    environment = {**os.environ, **(env or {})}
+    if "SERVOLINK_TOKEN" not in (env or {}):
+        environment.pop("SERVOLINK_TOKEN", None)
+    if not tty:
+        done = subprocess.run(command, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                              stderr=subprocess.PIPE, text=True, env=environment, cwd=cwd,
+                              timeout=120)
+        return done.returncode, done.stderr
+    leader, follower = pty.openpty()
+    try:
+        process = subprocess.Popen(command, stdin=subprocess.DEVNULL,
+                                   stdout=subprocess.DEVNULL, stderr=follower,
+                                   env=environment, cwd=cwd)
+        os.close(follower)
+        chunks = []
+        while True:
+            try:
+                chunk = os.read(leader, 4096)
+            except OSError:  # EIO: the child closed its side
+                break
+            if not chunk:
+                break
+            chunks.append(chunk)
+        return process.wait(timeout=120), b"".join(chunks).decode(errors="replace")
+    finally:
+        os.close(leader)
+
+
+def test_the_token_is_printed_only_to_a_terminal(write_graph):
+    graph = write_graph(GRAPH, "cli.yaml")
+    args = [graph, "--tune", "127.0.0.1:0", "--token", "tty-secret-123", "--steps", "3"]
+    code, err = _run_cli(args, tty=False)
+    assert code == 0, err
+    assert "tty-secret-123" not in err
+    assert "tuning server: http://127.0.0.1:" in err and "given with --token" in err
+    code, err = _run_cli(args, tty=True)
+    assert code == 0, err
+    assert err.count("tty-secret-123") == 1 and "?token=tty-secret-123" in err, err
+
+
+def test_a_generated_token_is_not_printed_to_a_pipe(write_graph):
+    graph = write_graph(GRAPH, "cli.yaml")
+    # off loopback (the token the server generates): 0.0.0.0 on a free port
+    code, err = _run_cli([graph, "--tune", "0.0.0.0:0", "--steps", "2"], tty=False)
+    assert code == 0, err
+    assert re.search(r"token=[A-Za-z0-9_-]{20,}", err) is None, err
+    assert "not shown: standard error is not a terminal" in err
+
+
+def test_token_file_is_written_0600_then_read(write_graph, tmp_path):
+    graph = write_graph(GRAPH, "cli.yaml")
+    path = tmp_path / "state" / "tune.token"
+    code, err = _run_cli([graph, "--tune", "127.0.0.1:0", "--token-file", str(path),
+                          "--steps", "2"])
+    assert code == 0, err
+    token = path.read_text().strip()
+    assert len(token) >= 20 and token not in err
+    assert stat.S_IMODE(path.stat().st_mode) == 0o600
+    assert f"written to {path} (mode 0600)" in err
+    code, err = _run_cli([graph, "--tune", "127.0.0.1:0", "--token-file", str(path),
+                          "--steps", "2"])
+    assert code == 0 and f"in {path}" in err and token not in err, err
+    assert path.read_text().strip() == token
+
+
+def test_the_token_file_or_environment_is_what_the_server_wants(write_graph, tmp_path):
+    sim = Simulator(compile_file(write_graph(GRAPH, "env.yaml")))
+    from servolink.runtime.app.cli import _tune_token
+
+    path = tmp_path / "t.token"
+    path.write_text("from-the-file\n")
+    assert _tune_token(None, str(path))[0] == "from-the-file"
+    os.environ["SERVOLINK_TOKEN"] = "from-the-environment"
+    try:
+        assert _tune_token(None, str(path))[0] == "from-the-environment"
+    finally:
+        del os.environ["SERVOLINK_TOKEN"]
+    server = TuningServer(sim, Runner(sim), port=0, token=_tune_token(None, str(path))[0])
+    server.start()
+    try:
+        conn = http.client.HTTPConnection("127.0.0.1", server.port, timeout=10)
+        conn.request("GET", "/api/secret")
+        assert conn.getresponse().status == 401
+        conn.close()
+        conn = http.client.HTTPConnection("127.0.0.1", server.port, timeout=10)
+        conn.request("GET", "/api/secret", headers={"Authorization": "Bearer from-the-file"})
+        assert conn.getresponse().status == 200
+        conn.close()
+    finally:
+        server.close()

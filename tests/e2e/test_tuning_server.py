@@ -552,7 +552,8 @@ def test_cli_tune_runs_for_its_steps_and_prints_the_url(write_graph, tmp_path, c
     with np.load(log) as data:
         assert data["@run.tick_time"].shape == (5,)
     assert main(["run", graph, "--tune", "0", "--token", "s3cret", "--steps", "2"]) == 0
-    assert "?token=s3cret" in capsys.readouterr().err
+    err = capsys.readouterr().err  # not a terminal: the token is not printed (issue 11)
+    assert "s3cret" not in err and "a token is required: given with --token" in err
     assert main(["run", graph, "--tune", "nope:port"]) == 2
     assert main(["run", graph, "--token", "x"]) == 2
 
