@@ -8,6 +8,8 @@ scheduler applies them between two ticks.
 from __future__ import annotations
 
 import threading
+import time
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Any
@@ -48,6 +50,25 @@ class CompiledBlock:
     out_slots: tuple[int, ...] = ()
     param_sources: dict[str, tuple] = field(default_factory=dict)
     param_deps: dict[str, set[Entry]] = field(default_factory=dict)
+
+
+# A trial tick (plan_changes) stops trying further blocks once it has run this long; the
+# blocks it did not reach are covered by the scheduler's rollback (Simulator._commit).
+TRIAL_BUDGET_S = 0.5
+
+# trial_inputs(blocks, slots): deep copies of those blocks (a block that cannot be copied is
+# left out) and copies of those signal slots' last values, taken between two ticks; None
+# when no tick has run yet (the slots hold only initial values).
+TrialInputs = Callable[[list["CompiledBlock"], set[int]],
+                       "tuple[dict[CompiledBlock, Block], dict[int, Any]] | None"]
+
+
+def triable(cb: CompiledBlock) -> bool:
+    """Whether a trial tick may run a copy of the block: it has outputs (a sink's only
+    effect is outside the process) and holds no device or file (it does not override
+    stop() or safe(): a copy would share the handle)."""
+    block = type(cb.block)
+    return bool(cb.out_slots) and not block.overrides("stop") and not block.overrides("safe")
 
 
 @dataclass
@@ -120,13 +141,33 @@ class Model:
                 return f"{cb.path}.{name}"
         return None
 
-    def plan_changes(self, changes: dict[str, Any], require_tunable: bool = True) -> ChangePlan:
+    def downstream(self, changed: Iterable[CompiledBlock]) -> list[CompiledBlock]:
+        """The changed blocks and every block that reads, directly or not, a signal one
+        of them produces; in execution order."""
+        readers: dict[int, list[CompiledBlock]] = {}
+        for cb in self.blocks:
+            for slot in cb.in_slots:
+                readers.setdefault(slot, []).append(cb)
+        reached = set(changed)
+        todo = list(reached)
+        while todo:
+            for slot in todo.pop().out_slots:
+                for reader in readers.get(slot, ()):
+                    if reader not in reached:
+                        reached.add(reader)
+                        todo.append(reader)
+        return [cb for cb in self.blocks if cb in reached]
+
+    def plan_changes(self, changes: dict[str, Any], require_tunable: bool = True,
+                     trial_inputs: TrialInputs | None = None) -> ChangePlan:
         """Validate a whole change request into a ChangePlan; nothing changes yet.
 
         Each block's values are checked on a copy (Block.changed): the running block is
         never touched. Workspace values are tried on the entries and restored before
         returning, so a reader of workspace values must not overlap it (the tuning server
         holds one lock around both). apply() sets the values, between two ticks.
+        With `trial_inputs` (the scheduler's), a trial tick then runs copies of the changed
+        blocks and of those downstream of them on the last recorded inputs (trial()).
         Raises GraphError naming the first bad entry.
         """
         plan = ChangePlan()
@@ -170,7 +211,62 @@ class Model:
                 self.workspace_lock.release()
         for cb, values in requested.items():  # on a copy: the running block is never touched
             plan.blocks[cb] = cb.block.changed(values)
+        if trial_inputs is not None and plan.blocks:
+            self.trial(plan, trial_inputs)
         return plan
+
+    def trial(self, plan: ChangePlan, trial_inputs: TrialInputs,
+              budget_s: float | None = None) -> None:
+        """One tick of deep copies of the changed blocks and of the blocks downstream of
+        them (triable ones only), in execution order, the changed ones with the planned
+        values: each runs output() then update() on the last recorded values of its
+        inputs, or on what a tried block upstream of it produced. A block is tried only
+        when it is changed or reads a tried block's output. Raises GraphError with the
+        failing block's own message (the values are refused before anything is
+        committed). Runs in the planning thread; stops trying blocks once `budget_s` has
+        passed (default TRIAL_BUDGET_S; what it did not reach, the scheduler's rollback
+        covers). Costs one tick
+        of the affected blocks, plus copying them."""
+        deadline = time.monotonic() + (TRIAL_BUDGET_S if budget_s is None else budget_s)
+        reach = [cb for cb in self.downstream(plan.blocks) if triable(cb)]
+        taken = trial_inputs(reach, {slot for cb in reach for slot in cb.in_slots})
+        if taken is None:
+            return
+        copies, values = taken
+        producer = {slot: cb for cb in self.blocks for slot in cb.out_slots}
+        fresh: set[CompiledBlock] = set()
+        for cb in reach:
+            if time.monotonic() > deadline:
+                return
+            trial = copies.get(cb)
+            if trial is None or (cb not in plan.blocks and not any(
+                    producer.get(slot) in fresh for slot in cb.in_slots)):
+                continue
+            new = plan.blocks.get(cb)
+            args = [values[slot] for slot in cb.in_slots]
+            try:
+                if new:
+                    for name, value in new.items():
+                        setattr(trial, name, value)
+                    trial.params_changed(set(new))
+                out = trial.output(*args)
+                outs = cb.out_slots  # as the scheduler's s[a], s[b] = o(...)
+                got = [out] if len(outs) == 1 else list(zip(outs, out, strict=True))
+                if trial.has_update():
+                    trial.update(*args)
+            except GraphError as exc:
+                raise GraphError("the change would make this block fail: "
+                                 f"{exc.message}", path=cb.path, hint=exc.hint) from None
+            except Exception as exc:  # noqa: BLE001 - whatever the block raises
+                raise GraphError("the change would make this block fail: "
+                                 f"{type(exc).__name__}: {str(exc)[:200]}", path=cb.path,
+                                 hint="a trial tick on a copy of the blocks, with their "
+                                      "last inputs, failed; the run is unchanged") from None
+            if len(outs) == 1:
+                values[outs[0]] = out
+            else:
+                values.update(got)
+            fresh.add(cb)
 
     @staticmethod
     def workspace_value(entry: Entry) -> Any:

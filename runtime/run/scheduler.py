@@ -28,6 +28,7 @@ from ..api.errors import GraphError, suggest
 from ..build.model import ChangePlan, CompiledBlock, Model
 
 MAX_TABLE = 100_000  # hit-pattern table entries; longer hyperperiods are computed per tick
+MAX_ROLLED_BACK = 100  # Simulator.rolled_back keeps the latest ones
 
 
 class Clock:
@@ -76,6 +77,11 @@ class Simulator:
         # does not take it: plan_changes validates on copies of the blocks and never
         # touches the running ones; _commit sets the values between two ticks.
         self.tick_lock = threading.Lock()
+        # Commits on probation: (version, undo plan, first tick past it, affected paths)
+        # until every block downstream of the change has run with it; a failure of one of
+        # those blocks in that window rolls the change back (_roll_back).
+        self._probation: list[tuple[int, ChangePlan, int, frozenset[str]]] = []
+        self.rolled_back: list[tuple[int, str]] = []  # (version, the failure), latest last
         self.recorders: dict[str, tuple[list[int], list[Any]]] = {}
         self._log = self._check_log(log or [])
         for cb in model.blocks:
@@ -309,14 +315,20 @@ class Simulator:
         try:
             for k in range(first, first + steps):
                 clock.tick = k
-                if self._staged:
-                    self._commit()
-                if table is None:
-                    self._pattern(k)(k)
-                elif k < limit:
-                    table[k](k)
-                else:
-                    table[settle + (k - settle) % period](k)
+                try:
+                    if self._staged:
+                        self._commit()
+                    if table is None:
+                        self._pattern(k)(k)
+                    elif k < limit:
+                        table[k](k)
+                    else:
+                        table[settle + (k - settle) % period](k)
+                except EndOfRun:
+                    raise
+                except Exception as exc:
+                    if not self._probation or not self._roll_back(exc, k):
+                        raise
         except EndOfRun:
             self.next_tick = k
             return k - first
@@ -338,17 +350,88 @@ class Simulator:
         """Validate a change request now; it takes effect between two ticks, whole.
 
         Returns the parameter version that will be in force once it is applied."""
-        plan = self.model.plan_changes(changes)  # checks run on copies: no lock needed
+        # checks and the trial tick run on copies: the tick lock is held only to take them
+        plan = self.model.plan_changes(changes, trial_inputs=self._trial_inputs)
         with self._stage_lock:
             self._staged_version += 1
             self._staged.append((self._staged_version, plan))
             return self._staged_version
+
+    def _trial_inputs(self, blocks: list[CompiledBlock], slots: set[int]
+                      ) -> tuple[dict[CompiledBlock, Block], dict[int, Any]] | None:
+        """For Model.trial: deep copies of the blocks and copies of the slots' values, taken
+        between two ticks (under tick_lock, which a monitored run holds around each tick;
+        an unmonitored run stages from its own thread). None before the first tick."""
+        with self.tick_lock:
+            if self.next_tick == 0 or self.stopped:
+                return None
+            values = {slot: _keep(self.slots[slot]) for slot in slots}
+            memo: dict[int, Any] = {}
+            copies = {}
+            for cb in blocks:
+                try:
+                    copies[cb] = copy.deepcopy(cb.block, memo)
+                except Exception:  # noqa: BLE001 - a handle, a lock: not tried
+                    continue
+            return copies, values
+
+    def _undo(self, plan: ChangePlan) -> ChangePlan:
+        """The plan that puts back the values a plan changes (taken before applying it)."""
+        undo = ChangePlan()
+        undo.workspace = {entry: entry.raw for entry in plan.workspace}
+        undo.blocks = {cb: {name: getattr(cb.block, name) for name in values}
+                       for cb, values in plan.blocks.items()}
+        return undo
+
+    def _window(self, affected: list[CompiledBlock]) -> int:
+        """Ticks until every affected block has had an output and an update hit."""
+        rates = [r for cb in affected for r in (cb.output_hit, cb.update_hit) if r is not None]
+        return max((r.period + r.offset for r in rates), default=1)
+
+    def _roll_back(self, exc: Exception, k: int) -> bool:
+        """A block failed at tick k: if it is downstream of a commit still on probation,
+        put back the values of that commit and of every later one (newest first), record
+        them in rolled_back and return True: the run goes on with the previous values. The
+        failed tick is skipped, not re-run: the blocks before the failing one have already
+        run it (a frame written, a count taken, a state advanced), so running it again
+        would do those twice; the blocks after it keep their previous outputs for one
+        tick, as for a missed frame. Constant blocks are recomputed with the restored
+        values."""
+        self._probation = [p for p in self._probation if k < p[2]]
+        path = self._path_of(exc, k)
+        hit = [i for i, (_v, _u, _end, paths) in enumerate(self._probation)
+               if path == "?" or path in paths]
+        if not hit:
+            return False
+        message = str(exc if isinstance(exc, RunError) else
+                      RunError(f"{exc} (at tick {k})") if isinstance(exc, GraphError) else
+                      self._locate(exc, k))
+        undone, self._probation = self._probation[hit[0]:], self._probation[:hit[0]]
+        for version, undo, _end, _paths in reversed(undone):
+            self.model.apply(undo)
+            self.rolled_back.append((version, message))
+        del self.rolled_back[:-MAX_ROLLED_BACK]
+        self._run_guarded(self._constant_step, k)
+        return True
+
+    def _path_of(self, exc: Exception, k: int) -> str:
+        """The path of the block that raised exc ('?' when unknown)."""
+        if isinstance(exc, GraphError) and exc.path:
+            return exc.path
+        cause = exc.__cause__ if isinstance(exc, RunError) and exc.__cause__ else exc
+        if isinstance(cause, GraphError) and cause.path:
+            return cause.path
+        return str(self._locate(cause, k)).split(": ", 1)[0]
 
     def _commit(self) -> None:
         with self._stage_lock:
             staged, self._staged = self._staged, []
         tick = self.clock.tick
         for version, plan in staged:
+            affected = self.model.downstream(plan.blocks)
+            self._probation.append((version, self._undo(plan),
+                                    tick + self._window(affected),
+                                    frozenset(cb.path for cb in affected)))
             self.model.apply(plan)
             self.version = version
             self.applied_at[version] = tick
