@@ -152,7 +152,11 @@ def test_in_api_model_of_a_running_graph(acme):
                 break
         assert url, "the run printed no tuning server address"
         base = url.split("?")[0].rstrip("/")
-        with urllib.request.urlopen(base + "/api/model", timeout=30) as reply:
+        with urllib.request.urlopen(base + "/api/secret", timeout=30) as reply:
+            secret = json.load(reply)["secret"]  # a client that is not a browser asks
+        request = urllib.request.Request(base + "/api/model",
+                                         headers={"X-Servolink-Secret": secret})
+        with urllib.request.urlopen(request, timeout=30) as reply:
             model = json.load(reply)
     finally:
         run.terminate()
