@@ -7,7 +7,11 @@
 """
 from __future__ import annotations
 
+import contextlib
+import gc
+import heapq
 from fractions import Fraction
+from collections.abc import Iterator
 from typing import Any
 
 import networkx as nx
@@ -25,11 +29,30 @@ def compile_file(path: str, sets: dict[str, Any] | None = None,
     """Compile a graph file. `sets` overrides parameters ('block.param' or workspace names)
     before anything is built, so structural parameters can be set too; `target` is a
     target profile (runtime/target.py) binding blocks to hardware."""
-    flat = flatten(path, sets, target)
-    return compile_flat(flat)
+    with _collector_paused():
+        flat = flatten(path, sets, target)
+        return compile_flat(flat)
+
+
+@contextlib.contextmanager
+def _collector_paused() -> Iterator[None]:
+    """A compile makes many long-lived objects and few cycles: the cyclic collector would
+    walk them all again and again (a third of the time at 100,000 blocks)."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
 
 
 def compile_flat(flat: FlatGraph) -> Model:
+    with _collector_paused():
+        return _compile_flat(flat)
+
+
+def _compile_flat(flat: FlatGraph) -> Model:
     rates = propagate(flat)
     inserted = check_transitions(flat, rates)
     periodic = sorted({r for r in rates.values() if r != CONSTANT},
@@ -50,13 +73,16 @@ def compile_flat(flat: FlatGraph) -> Model:
             raise exc.located(fb.rate_where.file, fb.rate_where.line, fb.path) from None
     tasks = sorted(set(tick_rates.values()), key=lambda t: (t.period, t.offset))
 
+    connected: dict[str, set[str]] = {}  # block path -> its connected inputs (one pass)
+    for (bp, port) in flat.drivers:
+        connected.setdefault(bp, set()).add(port)
     blocks: dict[str, CompiledBlock] = {}
     for index, (path, fb) in enumerate(flat.blocks.items()):
         rate = rates[path]
         block = fb.block
         block.rate = rate
         block.Ts = 0.0 if rate == CONSTANT else float(rate.period)
-        block.connected = frozenset(p for (bp, p) in flat.drivers if bp == path)
+        block.connected = frozenset(connected.get(path, ()))
         out_rate = None if rate == CONSTANT else tick_rates[rate]
         cb = CompiledBlock(path=path, block=block, where=fb.where, rate=rate, index=index,
                            inserted=fb.inserted, param_sources=fb.param_sources,
@@ -105,6 +131,28 @@ def _feedthrough_graph(flat: FlatGraph, blocks: dict[str, CompiledBlock]) -> nx.
 
 
 def _execution_order(flat: FlatGraph, blocks: dict[str, CompiledBlock]) -> list[str]:
+    """Feedthrough order, ties by declaration order (networkx's lexicographical
+    topological sort, done here in one linear pass); networkx finds the loop if any."""
+    readers: dict[str, set[str]] = {}
+    for (path, port), src in flat.drivers.items():
+        if blocks[path].block.feedthrough().get(port, True):
+            readers.setdefault(src.path, set()).add(path)
+    waiting = dict.fromkeys(blocks, 0)
+    for targets in readers.values():
+        for path in targets:
+            waiting[path] += 1
+    ready = [(cb.index, path) for path, cb in blocks.items() if waiting[path] == 0]
+    heapq.heapify(ready)
+    order: list[str] = []
+    while ready:
+        _, path = heapq.heappop(ready)
+        order.append(path)
+        for reader in readers.get(path, ()):
+            waiting[reader] -= 1
+            if waiting[reader] == 0:
+                heapq.heappush(ready, (blocks[reader].index, reader))
+    if len(order) == len(blocks):
+        return order
     graph = _feedthrough_graph(flat, blocks)
     loops = [c for c in nx.strongly_connected_components(graph)
              if len(c) > 1 or graph.has_edge(next(iter(c)), next(iter(c)))]

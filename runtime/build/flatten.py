@@ -20,6 +20,8 @@ from .target import apply_profile
 from .workspace import Entry, Scope
 
 MAX_SUBSYSTEM_DEPTH = 32
+MAX_BLOCKS = 200_000  # after subsystem expansion; compiling takes about 50 us a block
+MAX_PORTS = 1000  # inputs of one block, and outputs (Sum signs, Product ops, Demux count)
 
 
 @dataclass
@@ -67,17 +69,46 @@ class _Flattener:
         self.overrides = dict(overrides)  # full name -> value; consumed as they are used
         self.used_overrides: set[str] = set()
         self.bound: dict[str, Where] = {}  # block path -> where a target profile bound it
+        self.sizes: dict[str, int] = {}  # graph file -> blocks it expands to (see size)
 
     def spec(self, path: str) -> GraphSpec:
         if path not in self.specs:
             self.specs[path] = graphfile.parse_file(path)
         return self.specs[path]
 
+    def size(self, path: str, within: tuple[str, ...] = ()) -> int:
+        """How many blocks an instance of the graph file `path` expands to, known before
+        expanding it (a few files including each other several times multiply). A file
+        that cannot be read, or includes itself, counts what it has so far: expansion
+        reports those mistakes where they are."""
+        if path in self.sizes:
+            return self.sizes[path]
+        if path in within or len(within) > MAX_SUBSYSTEM_DEPTH:
+            return 0
+        try:
+            spec = self.spec(path)
+        except GraphError:
+            return 0
+        total = 0
+        for bspec in spec.blocks.values():
+            if bspec.type is not None:
+                total += 1
+            elif bspec.subsystem is not None and os.path.isfile(bspec.subsystem):
+                total += self.size(bspec.subsystem, within + (path,))
+            total = min(total, MAX_BLOCKS + 1)  # enough to know it is too many
+        self.sizes[path] = total
+        return total
+
     # -- one level --------------------------------------------------------------------
     def expand(self, spec: GraphSpec, prefix: str, scope: Scope, stack: list[str]) -> None:
         for name, bspec in spec.blocks.items():
             path = prefix + name
             if bspec.type is not None:
+                if len(self.blocks) >= MAX_BLOCKS:
+                    raise GraphError(f"this block brings the graph to {len(self.blocks) + 1} "
+                                     "blocks after subsystem expansion",
+                                     file=bspec.where.file, line=bspec.where.line, path=path,
+                                     hint=f"a graph holds at most {MAX_BLOCKS} blocks")
                 self.blocks[path] = self.instantiate(bspec, path, scope)
             else:
                 self.subsystem(bspec, path, scope, stack)
@@ -117,6 +148,13 @@ class _Flattener:
                 raise exc from None
             at = where.get(exc.param, bspec.where)
             raise exc.located(at.file, at.line, path) from None
+        for kind, ports in (("inputs", flat.block.input_ports()),
+                            ("outputs", flat.block.output_ports())):
+            if len(ports) > MAX_PORTS:
+                raise GraphError(f"{cls.type_name} has {len(ports)} {kind}", file=file,
+                                 line=bspec.where.line, path=path,
+                                 hint=f"a block has at most {MAX_PORTS} {kind}; combine "
+                                      "signals in stages (a Sum of Sums, a Mux of Muxes)")
         if bspec.rate is not None:
             try:
                 flat.rate_decl = sampletime.parse(bspec.rate)
@@ -152,6 +190,16 @@ class _Flattener:
                              hint="set rate: on the blocks inside, or on a RateTransition "
                                   "in front of the subsystem")
         sub = self.spec(target)
+        inner = self.size(target)
+        if len(self.blocks) + inner > MAX_BLOCKS:
+            many = f"more than {MAX_BLOCKS}" if inner > MAX_BLOCKS else str(inner)
+            total = f"more than {MAX_BLOCKS}" if inner > MAX_BLOCKS \
+                else str(len(self.blocks) + inner)
+            raise GraphError(f"this instance of '{sub.name}' ({many} blocks) brings the graph "
+                             f"to {total} blocks after subsystem expansion", file=file,
+                             line=line, path=path,
+                             hint=f"a graph holds at most {MAX_BLOCKS} blocks; subsystems "
+                                  "that include others several times multiply")
         scope = Scope(path + "/", sub.file)
         for pname in bspec.params:
             if pname not in sub.parameters:

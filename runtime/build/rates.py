@@ -8,6 +8,7 @@ insertion.
 """
 from __future__ import annotations
 
+import heapq
 from dataclasses import dataclass
 
 from ..api import registry
@@ -72,27 +73,57 @@ def propagate(flat: FlatGraph) -> dict[str, Rate | str]:
         return flat.base_rate
 
     # Forward passes until stable; then break dependency cycles by taking the fastest
-    # known input rate, and only then the graph's base rate.
-    while pending:
+    # known input rate, and only then the graph's base rate. A block whose inputs are all
+    # resolved resolves the same way whatever the order, so the full passes are one
+    # worklist (each block once, each link once: linear), in declaration order.
+    order = {path: i for i, path in enumerate(pending)}
+    waiting = {path: sum(1 for d in inputs[path] if d not in resolved) for path in pending}
+    readers: dict[str, list[str]] = {}
+    for path in pending:
+        for d in inputs[path]:
+            if d not in resolved:
+                readers.setdefault(d, []).append(path)
+    for path in pending:  # the first RateTransition without a rate is the error
+        if _is_rt(flat.blocks[path]):
+            attempt(path, False)
+    left = dict.fromkeys(pending)  # unresolved, in declaration order
+    ready = [path for path in pending if waiting[path] == 0]
+
+    def settle(path: str, rate: Rate | str) -> None:
+        resolved[path] = rate
+        del left[path]
+        for reader in readers.get(path, ()):
+            waiting[reader] -= 1
+            if waiting[reader] == 0 and reader in left:
+                heapq.heappush(ready, (order[reader], reader))
+
+    ready = [(order[p], p) for p in ready]
+    heapq.heapify(ready)
+    while left:
+        while ready:
+            _, path = heapq.heappop(ready)
+            if path in left:
+                rate = attempt(path, False)
+                assert rate is not None
+                settle(path, rate)
+        if not left:
+            break
         progress = False
-        for partial in (False, True):
-            for path in list(pending):
-                rate = attempt(path, partial)
+        for path in list(left):
+            if path in left:
+                rate = attempt(path, True)
                 if rate is not None:
-                    resolved[path] = rate
-                    pending.remove(path)
+                    settle(path, rate)
                     progress = True
-            if progress:
-                break
         if not progress:
-            path = pending.pop(0)
+            path = next(iter(left))
             fb = flat.blocks[path]
             if flat.base_rate is None:
                 raise GraphError(f"{fb.block.type_name} inherits its rate but nothing gives it "
                                  "one", file=fb.where.file, line=fb.where.line, path=path,
                                  hint="set 'rate:' on a block of the loop, or a top-level "
                                       "'rate:'")
-            resolved[path] = flat.base_rate
+            settle(path, flat.base_rate)
     return resolved
 
 

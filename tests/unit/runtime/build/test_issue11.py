@@ -89,3 +89,67 @@ def test_two_rates_printed_alike_get_two_transitions(write_graph):
     assert sorted(t.path for t in model.inserted_transitions) == ["rt:src:y:1s",
                                                                    "rt:src:y:1s:2"]
     assert _source_of(model, "g1") == _source_of(model, "g2") == "src.y"
+
+
+# -- item 6: bounds on what a graph expands to; a large graph compiles -----------------
+
+def _levels(tmp_path, top_instances: int, levels: int) -> str:
+    """leaf.yaml holds one Constant; f1 holds 4 leaves, f2 4 f1 ... f<levels>; top.yaml
+    holds `top_instances` instances of f<levels> (named a, b, c, ...)."""
+    (tmp_path / "f0.yaml").write_text("servolink: 1\nrate: 0.1\nblocks:\n  c: {type: Constant}\n")
+    for k in range(1, levels + 1):
+        body = "".join(f"  i{j}: {{subsystem: f{k - 1}.yaml}}\n" for j in range(4))
+        (tmp_path / f"f{k}.yaml").write_text(f"servolink: 1\nname: f{k}\nblocks:\n{body}")
+    body = "".join(f"  {'abcdefgh'[j]}: {{subsystem: f{levels}.yaml}}\n"
+                   for j in range(top_instances))
+    (tmp_path / "top.yaml").write_text(f"servolink: 1\nrate: 0.1\nblocks:\n{body}")
+    return str(tmp_path / "top.yaml")
+
+
+def test_ten_files_of_four_instances_are_refused_at_the_first(tmp_path, capsys):
+    # 4**10 = 1,048,576 blocks: refused before anything is expanded (it used to hang)
+    path = _levels(tmp_path, 4, 9)
+    assert main(["check", path]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {tmp_path / 'top.yaml'}:4: a: this instance of 'f9' (more "
+                          "than 200000 blocks) brings the graph to more than 200000 blocks "
+                          "after subsystem expansion; a graph holds at most 200000 blocks"), err
+
+
+def test_the_instance_that_crosses_the_bound_is_named_with_the_count(tmp_path, capsys):
+    # each f8 is 4**8 = 65,536 blocks: a, b, c make 196,608, d would make 262,144
+    path = _levels(tmp_path, 4, 8)
+    assert main(["check", path]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {tmp_path / 'top.yaml'}:7: d: this instance of 'f8' "
+                          "(65536 blocks) brings the graph to 262144 blocks after subsystem "
+                          "expansion"), err
+
+
+def test_a_sum_of_too_many_inputs(write_graph, capsys):
+    path = write_graph("servolink: 1\nrate: 0.1\nblocks:\n"
+                       f"  s: {{type: Sum, params: {{signs: '{'+' * 1001}'}}}}\n")
+    assert main(["check", path]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {path}:4: s: Sum has 1001 inputs; a block has at most "
+                          "1000 inputs"), err
+
+
+def test_a_20000_block_graph_compiles(tmp_path):
+    # 20 instances of a chain of 1,000 Gains, between a Constant and a Print (the shape
+    # of benchmarks/compile_scale.py, which times it): counted, not timed
+    lines = ["servolink: 1", "inputs: [u]", "outputs: [y]", "blocks:"]
+    lines += [f"  g{i}: {{type: Gain}}" for i in range(1000)]
+    lines += ["links:", "  - u -> g0.u"] + [f"  - g{i}.y -> g{i + 1}.u" for i in range(999)]
+    lines += ["  - g999.y -> y"]
+    (tmp_path / "chain.yaml").write_text("\n".join(lines) + "\n")
+    lines = ["servolink: 1", "rate: 0.01", "blocks:", "  src: {type: Constant}"]
+    lines += [f"  c{i}: {{subsystem: chain.yaml}}" for i in range(20)]
+    lines += ["  show: {type: Print}", "links:", "  - src.y -> c0.u"]
+    lines += [f"  - c{i}.y -> c{i + 1}.u" for i in range(19)] + ["  - c19.y -> show.u"]
+    (tmp_path / "top.yaml").write_text("\n".join(lines) + "\n")
+    model = compile_file(str(tmp_path / "top.yaml"))
+    assert len(model.blocks) == 20_002
+    order = [cb.path for cb in model.blocks]
+    assert order[0] == "src" and order[1] == "c0/g0" and order[-1] == "show"
+    assert model.by_path["c7/g5"].block.connected == frozenset({"u"})
