@@ -86,8 +86,9 @@ class DrawOverlay(Block):
     color = Param("vector", [0, 255, 0], length=3, min=0, max=255, tunable=True,
                   doc="BGR colour of everything drawn")
     thickness = Param("int", 1, min=1, max=50, units="px", tunable=True, doc="line thickness")
-    font_scale = Param("float", 0.4, min=0.0, strict_min=True, tunable=True,
-                       doc="text size (cv2.FONT_HERSHEY_SIMPLEX scale)")
+    font_scale = Param("float", 0.4, min=0.0, max=20.0, strict_min=True, tunable=True,
+                       doc="text size (cv2.FONT_HERSHEY_SIMPLEX scale; at 20 a letter is "
+                           "about 440 px high, and fitting a far larger label takes seconds)")
     label = Param("str", "X {x:.2f} Y {y:.2f} Z {z:.2f} m", tunable=True,
                   doc="format of the XYZ label: fields x y z (m), x_cm y_cm z_cm, i, u, v")
     draw_markers = Param("bool", True, tunable=True, doc="cross at each centroid")

@@ -114,11 +114,7 @@ def _tunable_names():
 
 
 NAMES = _tunable_names()
-# DrawOverlay.font_scale has no max= yet: at 1e6 its label fitting (ink_box) takes seconds
-# a tick. Its bound (max=20) belongs in blocks/vision/draw_overlay.py, where another change
-# is under way; until it lands, this case runs with the slow tests (-m slow), ~80 s.
-UNBOUNDED = {"overlay.font_scale"}
-CASES = [pytest.param(n, marks=pytest.mark.slow) if n in UNBOUNDED else n for n in NAMES]
+
 
 
 def test_the_fuzz_covers_every_tunable_parameter_of_the_thesis_graph():
@@ -127,7 +123,7 @@ def test_the_fuzz_covers_every_tunable_parameter_of_the_thesis_graph():
             "detect_left/clean.kernel", "detect_right.kernel", "overlay.label"} <= set(NAMES)
 
 
-@pytest.mark.parametrize("name", CASES)
+@pytest.mark.parametrize("name", NAMES)
 def test_no_tuning_value_ends_or_stalls_the_run(sim, name):
     model = sim.model
     found = {n: d for n, d, _v in model.tunable_parameters()}[name]
