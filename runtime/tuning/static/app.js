@@ -861,6 +861,17 @@
         el("td", {text: r.p99_ms === null || r.p99_ms === undefined ? "–" : `${r.p99_ms.toFixed(2)} ms`}),
         el("td", {class: "num-cell", text: r.overruns ?? "–"}))));
       showDevices(s.devices || {});
+      const undone = s.rolled_back || [];
+      if (undone.length) {  // a committed change made a block fail: its values were put back
+        const [version, message] = undone[undone.length - 1];
+        if (state.rolledBack !== version) {
+          state.rolledBack = version;
+          state.rolledBackUntil = Date.now() + 15000;  // shown for a while, then cleared
+          refreshValues();
+        }
+        if (Date.now() < state.rolledBackUntil)
+          banner(`Change v${version} was undone (the run goes on with the values before it): ${message}`);
+      }
       if (state.version !== null && s.version !== state.version && !outbox.pending.size && !outbox.inFlight) {
         state.version = s.version;
         refreshValues();  // someone else (the CLI, another page) changed parameters
