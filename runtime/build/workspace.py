@@ -12,6 +12,7 @@ from __future__ import annotations
 import ast
 import operator
 import re
+import threading
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -24,6 +25,10 @@ _BINARY = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
            ast.Div: operator.truediv, ast.Pow: operator.pow}
 _UNARY = {ast.UAdd: operator.pos, ast.USub: operator.neg}
 MAX_EXPRESSION = 200
+MAX_INTEGER = 2**63  # integer constants and results; beyond, floats overflow and sums of
+# products of big integers grow without end
+MAX_REFERENCE_DEPTH = 100  # $a -> $b -> ... (across scopes); Python recursion is finite
+_depth = threading.local()
 
 
 @dataclass(eq=False)
@@ -66,12 +71,20 @@ class Scope:
                 raise GraphError(f"workspace parameter '{name}' refers to itself",
                                  file=entry.file, line=entry.line,
                                  hint="a parameter's value cannot depend on its own value")
+            depth = getattr(_depth, "n", 0)
+            if depth >= MAX_REFERENCE_DEPTH:
+                raise GraphError(f"workspace parameters refer to each other more than "
+                                 f"{MAX_REFERENCE_DEPTH} deep (here '{name}')",
+                                 file=entry.file, line=entry.line,
+                                 hint="give a value directly somewhere along the chain")
             self._evaluating.add(name)
+            _depth.n = depth + 1
             try:
                 entry.value, entry.depends_on = entry.scope.evaluate(
                     entry.raw, entry.file, entry.line, None)
             finally:
                 self._evaluating.discard(name)
+                _depth.n = depth
             entry.evaluated = True
         return entry
 
@@ -114,12 +127,22 @@ class Scope:
             raise GraphError(f"'{text}' is not an arithmetic expression", file=file,
                              line=line, path=path, hint=hint) from None
 
+        def checked(value: Any) -> Any:
+            if isinstance(value, int) and abs(value) > MAX_INTEGER:
+                # operands are within 2**63 and the text within 200 characters, so the
+                # value is small enough to print
+                raise GraphError(f"'{text}': an integer of {len(str(abs(value)))} digits is "
+                                 "too large", file=file, line=line, path=path,
+                                 hint="integers are at most 2**63 in size; write a float "
+                                      "(1e30, or 2.0 * ...) for a large value")
+            return value
+
         def walk(node: ast.AST) -> Any:
             if isinstance(node, ast.Expression):
                 return walk(node.body)
             if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)) \
                     and not isinstance(node.value, bool):
-                return node.value
+                return checked(node.value)
             if isinstance(node, ast.Name) and node.id.startswith("__ws_"):
                 entry = self.lookup(node.id[5:], file, line, path)
                 deps.add(entry)
@@ -134,15 +157,15 @@ class Scope:
                 if isinstance(node.op, ast.Pow) and abs(right) > 64:
                     raise GraphError(f"exponent {right} in '{text}' is too large", file=file,
                                      line=line, path=path, hint="keep exponents within +-64")
-                if isinstance(node.op, ast.Pow):
-                    left = float(left)  # float powers overflow loudly instead of growing
                 try:
-                    return _BINARY[type(node.op)](left, right)
+                    if isinstance(node.op, ast.Pow):
+                        left = float(left)  # float powers overflow loudly instead of growing
+                    return checked(_BINARY[type(node.op)](left, right))
                 except (ZeroDivisionError, OverflowError) as exc:
                     raise GraphError(f"'{text}': {exc}", file=file, line=line,
                                      path=path) from None
             if isinstance(node, ast.UnaryOp) and type(node.op) in _UNARY:
-                return _UNARY[type(node.op)](walk(node.operand))
+                return checked(_UNARY[type(node.op)](walk(node.operand)))
             raise GraphError(f"'{text}' uses something arithmetic does not allow", file=file,
                              line=line, path=path, hint=hint)
 

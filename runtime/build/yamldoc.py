@@ -18,6 +18,7 @@ from ..api.errors import GraphError
 MAX_FILE_BYTES = 1024 * 1024  # graph files are kilobytes; PyYAML reads ~40k values a second
 MAX_VALUES = 50_000  # after alias expansion
 MAX_DEPTH = 64
+MAX_INTEGER = 2**63  # larger integers overflow floats, and arithmetic on them never ends
 
 _SCALAR_TAGS = {
     "tag:yaml.org,2002:str", "tag:yaml.org,2002:int", "tag:yaml.org,2002:float",
@@ -147,9 +148,15 @@ class _Builder:
         try:
             if node.tag == "tag:yaml.org,2002:str":
                 return node.value
-            return getattr(self.scalars, "construct_yaml_" + node.tag.rsplit(":", 1)[1])(node)
+            value = getattr(self.scalars, "construct_yaml_" + node.tag.rsplit(":", 1)[1])(node)
         except (ConstructorError, ValueError, KeyError, IndexError) as exc:
             raise self.fail(node, f"cannot read the value {node.value[:40]!r}: {exc}") from None
+        if isinstance(value, int) and not isinstance(value, bool) and abs(value) > MAX_INTEGER:
+            shown = node.value if len(node.value) <= 24 else f"{node.value[:20]}..."
+            raise self.fail(node, f"the integer {shown} ({len(node.value)} characters) is too "
+                                  "large", hint="integers are at most 2**63 in size; write a "
+                                                "float (1e30) for a large value")
+        return value
 
     def _tag_error(self, node: yaml.Node) -> GraphError:
         return self.fail(node, f"YAML tag '{node.tag}' is not allowed",

@@ -209,6 +209,12 @@ FRAGMENTS = [
     "\ufeffbom",
     "\u202e\u0645\u0631\u062d\u0628\u0627",
     "\U0001f600: emoji",
+    # issue 11 item 7: numbers too big for a float, references too deep for recursion
+    "k: 0x" + "f" * 300,
+    "rate: 1" + "0" * 400,
+    "parameters: {big: " + "9" * 401 + ", sq: '$big ** 2'}",
+    "parameters: {a: 3037000499, b: '$a * $a * $a'}",
+    "parameters:\n" + "\n".join(f"  p{i}: $p{i + 1}" for i in range(300)) + "\n  p300: 1",
 ]
 
 WORDS = ["Gain", "Gian", "Step", "Sum", "Print", "RateTransition", "UnitDelay", "Counter",

@@ -153,3 +153,93 @@ def test_a_20000_block_graph_compiles(tmp_path):
     order = [cb.path for cb in model.blocks]
     assert order[0] == "src" and order[1] == "c0/g0" and order[-1] == "show"
     assert model.by_path["c7/g5"].block.connected == frozenset({"u"})
+
+
+# -- item 7: big numbers and deep references are file:line errors, not tracebacks -------
+
+def _fails(path: str, capsys) -> str:
+    assert main(["check", path]) == 2
+    out = capsys.readouterr()
+    assert "Traceback" not in out.err and out.err.count("\n") == 1, out.err
+    return out.err
+
+
+BIG = "the integer {} ({} characters) is too large; integers are at most 2**63 in size"
+
+
+def test_a_401_digit_integer_squared(write_graph, capsys):
+    # before: OverflowError from float(left) outside the evaluator's try
+    path = write_graph("servolink: 1\nrate: 0.1\nparameters:\n"
+                       f"  big: {'9' * 401}\n"
+                       "blocks:\n  g: {type: Gain, params: {k: '$big ** 2'}}\n"
+                       "  c: {type: Constant}\nlinks:\n  - c.y -> g.u\n")
+    err = _fails(path, capsys)
+    assert err.startswith(f"error: {path}:4: " + BIG.format("9" * 20 + "...", 401)), err
+
+
+def test_hex_integer_of_300_digits(write_graph, capsys):
+    path = write_graph("servolink: 1\nrate: 0.1\nblocks:\n"
+                       f"  g: {{type: Gain, params: {{k: 0x{'f' * 300}}}}}\n"
+                       "  c: {type: Constant}\nlinks:\n  - c.y -> g.u\n")
+    err = _fails(path, capsys)
+    assert err.startswith(f"error: {path}:4: " + BIG.format("0x" + "f" * 18 + "...", 302))
+
+
+def test_a_rate_of_1_and_400_zeros(write_graph, capsys):
+    path = write_graph(f"servolink: 1\nrate: 1{'0' * 400}\nblocks:\n  c: {{type: Constant}}\n")
+    err = _fails(path, capsys)
+    assert err.startswith(f"error: {path}:2: " + BIG.format("1" + "0" * 19 + "...", 401))
+
+
+def test_an_integer_check_could_not_print(write_graph, capsys):
+    # 0x and 4,000 digits: about 4,800 decimal digits, over Python's int-str limit
+    path = write_graph(f"servolink: 1\nrate: 0.1\nparameters:\n  h: 0x{'f' * 4000}\n"
+                       "blocks:\n  c: {type: Constant}\n")
+    err = _fails(path, capsys)
+    assert err.startswith(f"error: {path}:4: " + BIG.format("0x" + "f" * 18 + "...", 4002))
+
+
+def test_a_3000_deep_reference_chain(write_graph, capsys):
+    # before: RecursionError; refused at the 101st link of the chain, p100 on line 104
+    lines = ["servolink: 1", "rate: 0.1", "parameters:"]
+    lines += [f"  p{i}: $p{i + 1}" for i in range(3000)] + ["  p3000: 1.0"]
+    lines += ["blocks:", "  c: {type: Constant, params: {value: $p0}}"]
+    path = write_graph("\n".join(lines) + "\n")
+    err = _fails(path, capsys)
+    assert err.startswith(f"error: {path}:104: workspace parameters refer to each other more "
+                          "than 100 deep (here 'p100')"), err
+
+
+def test_integer_arithmetic_is_bounded(write_graph, capsys):
+    # 3037000499 ** 2 is just under 2**63; once more and it is refused (products of big
+    # integers used to grow without bound)
+    path = write_graph("""
+        servolink: 1
+        rate: 0.1
+        parameters:
+          a: 3037000499
+        blocks:
+          g: {type: Gain, params: {k: '$a * $a * $a'}}
+          c: {type: Constant}
+        links:
+          - c.y -> g.u
+    """)
+    err = _fails(path, capsys)
+    assert err.startswith(f"error: {path}:6: g: '$a * $a * $a': an integer of 29 digits is "
+                          "too large; integers are at most 2**63 in size"), err
+
+
+def test_a_large_value_written_as_a_float_is_fine(write_graph):
+    path = write_graph("""
+        servolink: 1
+        rate: 0.1
+        parameters:
+          a: 3037000499.0
+        blocks:
+          g: {type: Gain, params: {k: '$a * $a * $a / 1.0e+28'}}
+          c: {type: Constant}
+        links:
+          - c.y -> g.u
+    """)
+    model = compile_file(path)
+    assert abs(model.by_path["g"].block.k - 3037000499.0 ** 3 / 1e28) < 1e-9
