@@ -168,6 +168,11 @@ class _Flattener:
     def subsystem(self, bspec: BlockSpec, path: str, parent: Scope, stack: list[str]) -> None:
         file, line = bspec.where.file, bspec.where.line
         target = bspec.subsystem
+        if os.path.isdir(target):
+            inside = sorted(f for f in os.listdir(target) if f.endswith((".yaml", ".yml")))
+            raise GraphError(f"subsystem '{os.path.relpath(target)}' is a folder, not a graph "
+                             "file", file=file, line=bspec.subsystem_line or line, path=path,
+                             hint=_folder_hint(target, file, inside))
         if not os.path.isfile(target):
             folder = os.path.dirname(target)
             nearby = [f for f in os.listdir(folder) if f.endswith((".yaml", ".yml"))] \
@@ -373,6 +378,16 @@ class _Flattener:
         return GraphError(f"output '{port}' of subsystem '{sub.name}' is not driven inside it",
                           file=sub.file, line=1, path=instance,
                           hint=f"add a link '<block>.<port> -> {port}' in {sub.file}")
+
+
+def _folder_hint(folder: str, including: str, inside: list[str]) -> str:
+    """The graph files in `folder`, written as the including file would name them."""
+    if not inside:
+        return "it holds no graph files (.yaml, .yml)"
+    written = os.path.relpath(folder, os.path.dirname(os.path.abspath(including)))
+    names = [os.path.join(written, f) for f in inside[:12]]
+    return "a subsystem is one graph file; the graph files in it: " + ", ".join(names) + \
+        (", ..." if len(inside) > 12 else "")
 
 
 def _port(ports: tuple, name: str) -> Any:

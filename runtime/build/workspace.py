@@ -4,8 +4,8 @@ Each graph instance (the top level, every subsystem instance) has a Scope of nam
 values. A block parameter written `$hue` takes the value of `hue` in its graph's scope;
 a string such as `"$baseline_m * 2"` is arithmetic over numbers and names with
 + - * / ** and parentheses, evaluated by a small tree walker, never by Python `eval`.
-`$$` writes a literal dollar sign. Every value remembers which entries it depends on, so
-tuning an entry re-evaluates exactly the parameters that use it.
+`$$` anywhere writes a literal dollar sign (`'cost in US$$'`). Every value remembers which
+entries it depends on, so tuning an entry re-evaluates exactly the parameters that use it.
 """
 from __future__ import annotations
 
@@ -96,8 +96,8 @@ class Scope:
 
     def _evaluate(self, raw: Any, file: str, line: int, path: str | None, deps: set) -> Any:
         if isinstance(raw, str) and "$" in raw:
-            if raw.startswith("$$"):
-                return raw[1:]
+            if "$" not in raw.replace("$$", ""):
+                return raw.replace("$$", "$")  # text: each $$ is a literal $
             match = REFERENCE.match(raw.strip())
             if match:
                 entry = self.lookup(match.group(1), file, line, path)
@@ -125,7 +125,8 @@ class Scope:
             tree = ast.parse(source.strip(), mode="eval")
         except SyntaxError:
             raise GraphError(f"'{text}' is not an arithmetic expression", file=file,
-                             line=line, path=path, hint=hint) from None
+                             line=line, path=path,
+                             hint=hint + "; in text, write $$ for a literal $") from None
 
         def checked(value: Any) -> Any:
             if isinstance(value, int) and abs(value) > MAX_INTEGER:

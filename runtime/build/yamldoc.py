@@ -8,6 +8,8 @@ file cannot exhaust memory or time.
 from __future__ import annotations
 
 import os
+import re
+from collections.abc import Callable
 from typing import Any
 
 import yaml
@@ -65,6 +67,7 @@ class _Loader(yaml.SafeLoader):
     def __init__(self, text: str, file: str):
         super().__init__(text)
         self.file = file
+        self.editor_line = _line_numbers(text)  # not `line`: PyYAML's reader has one
         self.nodes = 0
         self.depth = 0
 
@@ -83,18 +86,19 @@ class _Loader(yaml.SafeLoader):
             self.depth -= 1
 
     def _fail(self, message: str, hint: str) -> GraphError:
-        return GraphError(message, file=self.file, line=self.peek_event().start_mark.line + 1,
-                          hint=hint)
+        line = self.editor_line(self.peek_event().start_mark.line)
+        return GraphError(message, file=self.file, line=line, hint=hint)
 
 
 class _Builder:
-    def __init__(self, file: str):
+    def __init__(self, file: str, line: Callable[[int], int]):
         self.file = file
+        self.line = line  # PyYAML's 0-based line -> the editor's 1-based line
         self.count = 0
         self.scalars = SafeConstructor()
 
     def fail(self, node: yaml.Node, message: str, hint: str | None = None) -> GraphError:
-        return GraphError(message, file=self.file, line=node.start_mark.line + 1, hint=hint)
+        return GraphError(message, file=self.file, line=self.line(node.start_mark.line), hint=hint)
 
     def build(self, node: yaml.Node, depth: int = 0) -> Any:
         self.count += 1
@@ -111,16 +115,16 @@ class _Builder:
             if node.tag != "tag:yaml.org,2002:seq":
                 raise self._tag_error(node)
             seq = Seq()
-            seq.file, seq.line = self.file, node.start_mark.line + 1
+            seq.file, seq.line = self.file, self.line(node.start_mark.line)
             for item in node.value:
-                seq.item_lines.append(item.start_mark.line + 1)
+                seq.item_lines.append(self.line(item.start_mark.line))
                 seq.append(self.build(item, depth + 1))
             return seq
         if isinstance(node, yaml.MappingNode):
             if node.tag != "tag:yaml.org,2002:map":
                 raise self._tag_error(node)
             mapping = Map()
-            mapping.file, mapping.line = self.file, node.start_mark.line + 1
+            mapping.file, mapping.line = self.file, self.line(node.start_mark.line)
             for key_node, value_node in node.value:
                 if key_node.tag == "tag:yaml.org,2002:merge":
                     raise self.fail(key_node, "merge keys ('<<') are not supported",
@@ -134,8 +138,8 @@ class _Builder:
                     raise self.fail(key_node, f"key '{key}' is given twice in one mapping "
                                               f"(first on line {first})",
                                     hint="keep one of them; YAML would silently drop the other")
-                mapping.key_lines[key] = key_node.start_mark.line + 1
-                mapping.value_lines[key] = value_node.start_mark.line + 1
+                mapping.key_lines[key] = self.line(key_node.start_mark.line)
+                mapping.value_lines[key] = self.line(value_node.start_mark.line)
                 mapping[key] = self.build(value_node, depth + 1)
             return mapping
         raise self.fail(node, "unexpected YAML node")  # pragma: no cover
@@ -164,7 +168,27 @@ class _Builder:
                               "never interpreted")
 
 
-def _syntax_error(exc: yaml.MarkedYAMLError, text: str) -> tuple[int | None, str]:
+_YAML_ONLY_BREAKS = "\x85\u2028\u2029"  # line breaks to YAML (1.1), not to an editor
+_YAML_LINES = re.compile("\r\n|[\r\n\x85\u2028\u2029]")
+
+
+def _line_numbers(text: str) -> Callable[[int], int]:
+    """PyYAML's 0-based line -> the 1-based line an editor shows. PyYAML (and Python's
+    splitlines) also break lines at U+0085, U+2028 and U+2029, which editors do not: a
+    comment holding one would shift every later line."""
+    if not any(c in text for c in _YAML_ONLY_BREAKS):
+        return lambda line: line + 1
+    editor, lines = 1, [1]
+    for match in _YAML_LINES.finditer(text):
+        if match.group() not in _YAML_ONLY_BREAKS:
+            editor += 1
+        lines.append(editor)
+    return lambda line: lines[min(line, len(lines) - 1)]
+
+
+def _syntax_error(exc: yaml.MarkedYAMLError, text: str,
+                  to_line: Callable[[int], int] = lambda line: line + 1
+                  ) -> tuple[int | None, str]:
     """The line (1-based) of a syntax error's mistake, and what to say about it.
 
     PyYAML's problem mark is where it noticed the error, which for an unfinished construct
@@ -178,15 +202,15 @@ def _syntax_error(exc: yaml.MarkedYAMLError, text: str) -> tuple[int | None, str
     problem = exc.problem or exc.context or "invalid YAML"
     pmark, cmark = exc.problem_mark, exc.context_mark
     if pmark is None:
-        return (cmark.line + 1 if cmark else None), problem
-    line = pmark.line + 1
+        return (to_line(cmark.line) if cmark else None), problem
+    line = to_line(pmark.line)
     context = exc.context or ""
     if cmark is None or cmark.line >= pmark.line:
         return line, problem
     if context.startswith(("while scanning a quoted scalar", "while scanning a simple key")):
-        return cmark.line + 1, problem
+        return to_line(cmark.line), problem
     if context.startswith(("while parsing a flow sequence", "while parsing a flow mapping")):
-        lines = text.splitlines()
+        lines = _YAML_LINES.split(text)  # as PyYAML counts them
 
         def content(i: int) -> bool:  # 0-based; not blank, not only a comment
             return i < len(lines) and bool(lines[i].strip()) \
@@ -204,7 +228,7 @@ def _syntax_error(exc: yaml.MarkedYAMLError, text: str) -> tuple[int | None, str
         last = next(i for i in range(end - 1, opened - 1, -1) if i == opened or content(i))
         bracket = "[" if "sequence" in context else "{"
         where = "at the end of the file" if pmark.line >= len(lines) else f"on line {line}"
-        return last + 1, (f"the '{bracket}' opened on line {opened + 1} is not closed "
+        return to_line(last), (f"the '{bracket}' opened on line {to_line(opened)} is not closed "
                           f"({problem} {where})")
     return line, problem
 
@@ -224,7 +248,7 @@ def load_text(text: str, file: str) -> Any:
     try:
         node = loader.get_single_node()
     except yaml.MarkedYAMLError as exc:
-        line, problem = _syntax_error(exc, text)
+        line, problem = _syntax_error(exc, text, loader.editor_line)
         raise GraphError(f"YAML syntax error: {problem}", file=file, line=line,
                          hint="check indentation, colons and brackets near this line") from None
     except yaml.YAMLError as exc:
@@ -238,7 +262,7 @@ def load_text(text: str, file: str) -> Any:
     if node is None:
         return None
     try:
-        return _Builder(file).build(node)
+        return _Builder(file, loader.editor_line).build(node)
     except RecursionError:
         raise GraphError("values nested too deeply to read", file=file,
                          hint=f"keep nesting under {MAX_DEPTH} levels") from None

@@ -228,7 +228,12 @@ class Simulator:
         self.started = True
         try:
             for cb in self.model.blocks:
-                self._guard(cb.block.start, cb.path, "start")
+                try:
+                    self._guard(cb.block.start, cb.path, "start")
+                except GraphError as exc:  # a device that cannot open: where it is written
+                    where = cb.param_sources.get(exc.param, (None, None, cb.where))[2] \
+                        if exc.param else cb.where
+                    raise exc.located(where.file, where.line, cb.path) from None
                 self._started.append(cb)
             self._run_guarded(self._constant_step, 0)
         except BaseException:

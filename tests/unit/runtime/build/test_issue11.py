@@ -243,3 +243,95 @@ def test_a_large_value_written_as_a_float_is_fine(write_graph):
     """)
     model = compile_file(path)
     assert abs(model.by_path["g"].block.k - 3037000499.0 ** 3 / 1e28) < 1e-9
+
+
+# -- item 9: messages that misled ------------------------------------------------------
+
+def test_double_dollar_anywhere_is_a_literal_dollar(write_graph):
+    # before: both refused as "not an arithmetic expression" (only a leading $$ was text)
+    path = write_graph("""
+        servolink: 1
+        rate: 0.1
+        parameters:
+          pattern: 'D(\\d+)$$'
+          label: "cost in US$$"
+          both: "$$5 or $$$$"
+        blocks:
+          c: {type: Constant}
+    """)
+    model = compile_file(path)
+    assert model.workspace["pattern"].value == "D(\\d+)$"
+    assert model.workspace["label"].value == "cost in US$"
+    assert model.workspace["both"].value == "$5 or $$"
+
+
+def test_a_single_dollar_in_text_says_to_double_it(write_graph, capsys):
+    path = write_graph("""
+        servolink: 1
+        rate: 0.1
+        parameters:
+          label: "cost in US$ 5"
+        blocks:
+          c: {type: Constant}
+    """)
+    err = _fails(path, capsys)
+    assert err.startswith(f"error: {path}:4: 'cost in US$ 5' is not an arithmetic expression"), err
+    assert err.rstrip().endswith("in text, write $$ for a literal $"), err
+
+
+def test_line_separators_in_comments_do_not_shift_lines(write_graph, capsys):
+    # U+2028 and U+0085 are line breaks to YAML 1.1 and to str.splitlines, not to an
+    # editor: the unknown key is on line 5 as an editor counts (it was reported on 7).
+    # (YAML ends a comment there, so text after one would be read as YAML.)
+    text = ("servolink: 1\n"
+            "# a comment ending in a line separator\u2028\n"
+            "# and one in a next-line character\x85\n"
+            "rate: 0.1\n"
+            "linkz: []\n"
+            "blocks:\n  c: {type: Constant}\n")
+    path = write_graph(text)
+    err = _fails(path, capsys)
+    assert err.startswith(f"error: {path}:5: unknown key 'linkz' in a graph file"), err
+
+
+def test_line_separator_before_a_syntax_error(write_graph, capsys):
+    text = ("servolink: 1\n# \u2028 \u2029\nrate: 0.1\nblocks:\n  c: {type: Constant\n"
+            "links: []\n")
+    path = write_graph(text)
+    err = _fails(path, capsys)
+    assert err.startswith(f"error: {path}:5: YAML syntax error: the '{{' opened on line 5 "
+                          "is not closed"), err
+
+
+def test_subsystem_naming_a_folder(tmp_path, capsys):
+    # before: "subsystem file 'lib' does not exist"
+    (tmp_path / "lib").mkdir()
+    (tmp_path / "lib" / "scaler.yaml").write_text("servolink: 1\nblocks: {c: {type: Constant}}\n")
+    (tmp_path / "lib" / "filter.yml").write_text("servolink: 1\nblocks: {c: {type: Constant}}\n")
+    (tmp_path / "lib" / "notes.txt").write_text("not a graph\n")
+    top = tmp_path / "top.yaml"
+    top.write_text("servolink: 1\nrate: 0.1\nblocks:\n  s:\n    subsystem: lib\n")
+    err = _fails(str(top), capsys)
+    assert err.startswith(f"error: {top}:5: s: subsystem '") and "lib' is a folder, not a " \
+        "graph file; a subsystem is one graph file; the graph files in it: lib/filter.yml, " \
+        "lib/scaler.yaml\n" in err, err
+
+
+def test_a_missing_serial_port_names_its_file_and_line(write_graph, capsys):
+    # before: "error: servo: parameter 'port': cannot open ..." with no file:line
+    path = write_graph("""
+        servolink: 1
+        rate: 0.1
+        blocks:
+          c: {type: Constant, params: {value: 90}}
+          servo:
+            type: ServoSerial
+            params:
+              port: /dev/servolink-no-such-port
+        links:
+          - c.y -> servo.angle_deg
+    """)
+    assert main(["run", path, "--steps", "1"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {path}:8: servo: parameter 'port': cannot open serial port "
+                          "'/dev/servolink-no-such-port'"), err
