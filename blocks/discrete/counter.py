@@ -69,7 +69,8 @@ class Counter(Block):
     mode = Param("choice", "limited", choices=("limited", "free_running"),
                  doc="limited: count 0..limit; free_running: count 0..2**bits-1")
     bits = Param("int", 16, min=1, max=32, doc="counter width in free_running mode")
-    limit = Param("int", 7, min=0, tunable=True, doc="the upper limit, inclusive")
+    limit = Param("int", 7, min=0, max=1_000_000_000, tunable=True,
+                  doc="the upper limit, inclusive")
     variant = Param("choice", "state", choices=("state", "reset_feedthrough", "clamped"),
                     doc="where reset and limit act (see the recursions)")
     reset_on = Param("choice", "level", choices=("level", "rising", "falling", "either"),
@@ -77,7 +78,7 @@ class Counter(Block):
     count_on = Param("choice", "free_running",
                      choices=("free_running", "rising", "falling", "either", "nonzero"),
                      doc="free_running counts every sample, else events on `event`")
-    initial = Param("int", 0, min=0, doc="count at start and after a reset")
+    initial = Param("int", 0, min=0, max=1_000_000_000, doc="count at start and after a reset")
     hit_value = Param("int", 0, tunable=True, doc="hit is true while count equals this")
 
     def feedthrough(self):

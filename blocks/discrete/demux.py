@@ -13,7 +13,7 @@ class Demux(Block):
     """
 
     inputs = (In("u", doc="vector of count elements"),)
-    count = Param("int", 2, min=1, doc="number of elements and of outputs y1..yn")
+    count = Param("int", 2, min=1, max=1000, doc="number of elements and of outputs y1..yn")
 
     def check(self):
         self._ports = tuple(Out(f"y{i}", "scalar", doc=f"u[{i - 1}]")

@@ -17,7 +17,7 @@ class MovingAverage(Block):
     inputs = (In("u", doc="signal"),)
     outputs = (Out("y", doc="mean of the last window inputs"),)
     states = ("buf", "head", "filled", "total")
-    window = Param("int", 4, min=1, doc="number of samples averaged")
+    window = Param("int", 4, min=1, max=100_000, doc="number of samples averaged")
 
     def start(self):
         self.buf = [0.0] * self.window

@@ -14,7 +14,7 @@ class Mux(Block):
     """
 
     outputs = (Out("y", "vector", doc="the inputs concatenated"),)
-    count = Param("int", 2, min=1, doc="number of inputs u1..un")
+    count = Param("int", 2, min=1, max=1000, doc="number of inputs u1..un")
 
     def check(self):
         self._ports = tuple(In(f"u{i}", doc=f"element(s) {i}")

@@ -14,26 +14,11 @@ from typing import Any
 
 from ..api.errors import GraphError
 from ..build.changes import parse_assignments
+from ..tuning.address import parse_tune
 from ..api.text import counted
 
 EXIT_USER_ERROR = 2
 EXIT_RUN_ERROR = 1
-
-
-def _parse_tune(text: str) -> tuple[str, int]:
-    """--tune [HOST:]PORT -> (host, port); the host defaults to 127.0.0.1."""
-    host, sep, port_text = text.rpartition(":")
-    if not sep:
-        host, port_text = "127.0.0.1", text
-    host = host.strip("[]") or "127.0.0.1"
-    try:
-        port = int(port_text)
-    except ValueError:
-        port = -1
-    if not 0 <= port <= 65535:
-        raise GraphError(f"--tune {text}: '{port_text}' is not a port",
-                         hint="[HOST:]PORT, for example --tune 8765 or --tune 0.0.0.0:8765")
-    return host, port
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -53,7 +38,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise GraphError("--token-file needs --tune [HOST:]PORT")
     if args.token is not None and args.token_file is not None:
         raise GraphError("give --token or --token-file, not both")
-    tune = _parse_tune(args.tune) if args.tune is not None else None
+    tune = parse_tune(args.tune) if args.tune is not None else None
     if tune is not None:
         from ..tuning import require_aiohttp
         require_aiohttp()

@@ -25,6 +25,7 @@ import shlex
 import sys
 
 from ..api.errors import GraphError
+from ..tuning.address import is_loopback, parse_tune
 
 
 def servolink_executable() -> str:
@@ -124,8 +125,6 @@ def option_value(run_args: list[str], option: str) -> str | None:
 def token_file_for(run_args: list[str], unit: str) -> tuple[list[str], str | None]:
     """run_args with a --token-file for a --tune off loopback, and the token file's path
     (None when the run needs no token file). --token is refused: ExecStart is public."""
-    from ..tuning.security import is_loopback
-    from .cli import _parse_tune
 
     if option_value(run_args, "--token") is not None:
         raise GraphError("--run-args: --token would put the token in the unit's command "
@@ -137,7 +136,7 @@ def token_file_for(run_args: list[str], unit: str) -> tuple[list[str], str | Non
     given = option_value(run_args, "--token-file")
     if given is not None:
         return run_args, given
-    if tune is None or is_loopback(_parse_tune(tune)[0]):
+    if tune is None or is_loopback(parse_tune(tune)[0]):
         return run_args, None
     path = os.path.join(os.path.expanduser("~"), ".config", "servolink", unit + ".token")
     return run_args + ["--token-file", path], path

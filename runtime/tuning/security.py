@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import asyncio
 import hmac
-import ipaddress
+
 import json
 import math
 import re
@@ -27,6 +27,7 @@ from typing import Any
 
 from aiohttp import web
 
+from .address import is_loopback
 from .replies import ApiError, json_reply
 
 MAX_BODY = 64 * 1024
@@ -42,15 +43,6 @@ SECURITY_HEADERS = {"Referrer-Policy": "no-referrer", "X-Frame-Options": "DENY",
                     "X-Content-Type-Options": "nosniff", "Content-Security-Policy": CSP}
 _HOST = re.compile(r"(?:\[(?P<v6>[0-9A-Fa-f:.]+)\]|(?P<name>[A-Za-z0-9.-]+))"
                    r"(?::(?P<port>[0-9]{1,5}))?")
-
-
-def is_loopback(host: str) -> bool:
-    if host in ("localhost", "localhost."):
-        return True
-    try:
-        return ipaddress.ip_address(host.strip("[]")).is_loopback
-    except ValueError:
-        return False
 
 
 def host_is_loopback(host_header: str) -> bool:

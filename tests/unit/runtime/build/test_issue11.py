@@ -5,6 +5,8 @@ written by hand from the graph text in the test.
 """
 from __future__ import annotations
 
+import pytest
+
 from servolink.runtime.app.cli import main
 from servolink.runtime.build.compiler import compile_file
 
@@ -133,6 +135,22 @@ def test_a_sum_of_too_many_inputs(write_graph, capsys):
     err = capsys.readouterr().err
     assert err.startswith(f"error: {path}:4: s: Sum has 1001 inputs; a block has at most "
                           "1000 inputs"), err
+
+
+@pytest.mark.parametrize("block, params, bound", [
+    ("Mux", "{count: 1000000000}", "[1, 1000]"),
+    ("Demux", "{count: 1001}", "[1, 1000]"),
+    ("MovingAverage", "{window: 100001}", "[1, 100000]"),
+    ("Counter", "{limit: 1000000001}", "[0, 1e+09]"),
+])
+def test_sizes_have_declared_bounds(write_graph, capsys, block, params, bound):
+    """A size that would build a huge block is refused at its own line, before the block
+    is built (Mux count 1e9 hung while its ports were made)."""
+    path = write_graph(f"servolink: 1\nrate: 0.1\nblocks:\n  b:\n    type: {block}\n"
+                       f"    params: {params}\n")
+    assert main(["check", path]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {path}:6: b: parameter '") and f"in {bound}" in err, err
 
 
 def test_a_20000_block_graph_compiles(tmp_path):
