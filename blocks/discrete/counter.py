@@ -1,3 +1,6 @@
+import numbers
+
+import numpy as np
 from servolink.runtime.api.block import Block, In, Out
 from servolink.runtime.api.params import Param
 
@@ -20,6 +23,14 @@ def _nonzero(prev, cur):
 
 _EVENTS = {"level": _nonzero, "nonzero": _nonzero, "rising": _rising,
            "falling": _falling, "either": _either}
+
+
+def _is_scalar(value):
+    return isinstance(value, numbers.Real) or (isinstance(value, np.ndarray) and value.size == 1)
+
+
+def _shown(value):
+    return repr(value.tolist() if isinstance(value, np.ndarray) else value)[:40]
 
 
 def _inc(x, limit):
@@ -117,6 +128,9 @@ class Counter(Block):
 
     def _events(self, limit, reset, event):
         """(L, R, E) of this tick."""
+        if limit is not None and not _is_scalar(limit):  # numpy 1.x reads [] as false
+            raise self.error(f"input 'limit' must be one number, got {_shown(limit)}",
+                             hint="the limit is a count: a scalar signal")
         return (self._limit if limit is None else limit,
                 reset is not None and self._is_reset(self.prev_reset, reset),
                 self._is_event is None or self._is_event(self.prev_event, event))

@@ -51,7 +51,7 @@ def test_a_constant_of_the_wrong_shape_for_the_counter_is_refused_by_a_trial_tic
     # one.y feeds last_index (Sum: count - value, now not a scalar) and that the
     # Counter's limit: the Counter's own error, named, and nothing committed
     assert err.value.path == "counter"
-    assert "the change would make this block fail: ValueError: The truth value" in \
+    assert "the change would make this block fail: input 'limit' must be one number" in \
         err.value.message
     assert sim.version == 0 and sim.model.by_path["one"].block.value == 1.0
     assert sim.advance(20) == 20
@@ -64,14 +64,15 @@ def test_a_committed_change_that_fails_a_block_is_rolled_back_and_the_run_goes_o
     version = sim.stage({"one.value": [1, 2]})
     assert sim.advance(31) == 31
     assert [v for v, _ in sim.rolled_back] == [version]
-    assert sim.rolled_back[0][1].startswith("counter: failed at tick 0 (t = 0 s): ValueError")
+    assert sim.rolled_back[0][1] == ("counter: input 'limit' must be one number, got "
+                                     "[1.0, 0.0]; the limit is a count: a scalar signal "
+                                     "(at tick 0)")
     assert sim.model.by_path["one"].block.value == 1.0
-    ticks, limits = sim.recorders["last_index.y"]
-    assert ticks == [0, 10, 20, 30]
-    assert list(limits[0]) == [1.0, 0.0] and limits[1:] == [1.0, 1.0, 1.0]  # 2 balls at 64x48
-    # limit 1: the count cycles 0, 1, 0, ...; the rest of tick 0 was skipped, so the
-    # Counter's update there did not run and the count is 0 once more at tick 10
-    assert sim.recorders["counter.count"] == ([0, 10, 20, 30], [0, 0, 1, 0])
+    # the Counter refuses the vector limit in its output phase at tick 0: the rest of that
+    # tick is skipped (nothing of it is logged), then limit 1 (2 balls at 64x48): the count
+    # cycles 0, 1, 0 from tick 10
+    assert sim.recorders["last_index.y"] == ([10, 20, 30], [1.0, 1.0, 1.0])
+    assert sim.recorders["counter.count"] == ([10, 20, 30], [0, 1, 0])
 
 
 def test_a_change_past_the_trial_budget_is_rolled_back_at_the_failing_tick(sim,
@@ -82,11 +83,14 @@ def test_a_change_past_the_trial_budget_is_rolled_back_at_the_failing_tick(sim,
     version = sim.stage({"one.value": []})
     assert sim.advance(30) == 30  # the Counter's next update, tick 10, fails: undone
     assert [v for v, _ in sim.rolled_back] == [version]
-    assert sim.rolled_back[0][1].startswith("counter: failed at tick 10 (t = 1 s)")
+    assert sim.rolled_back[0][1].startswith("counter: input 'limit' must be one number, got "
+                                            "[]") and sim.rolled_back[0][1].endswith(
+        "(at tick 10)")
     assert sim.model.by_path["one"].block.value == 1.0
-    assert sim.recorders["last_index.y"][1][2:] == [1.0, 1.0]
-    # counts 0, 1 as usual; the update at tick 10 was skipped, so 1 again at 20, then 0
-    assert sim.recorders["counter.count"] == ([0, 10, 20, 30], [0, 1, 1, 0])
+    # count 0 at tick 0; tick 10 fails in the Counter's output and is skipped (its update
+    # too), so the count is 1 at tick 20 and wraps to 0 at 30
+    assert sim.recorders["last_index.y"] == ([0, 20, 30], [1.0, 1.0, 1.0])
+    assert sim.recorders["counter.count"] == ([0, 20, 30], [0, 1, 0])
 
 
 def test_a_failure_outside_the_changed_blocks_reach_is_not_rolled_back(sim, monkeypatch):
