@@ -73,12 +73,26 @@ class Context:
     def __init__(self, sub: Subsystem):
         self.sub = sub
         self.strip = len(sub.name) + 1
+        # C names of the blocks' fields: the path with each run of non-identifier
+        # characters as one '_', a number where two paths would give the same name ('s/a'
+        # and 's_a'), and '__' before the field (so block 'pid' field 'upper_limit' and
+        # block 'pid_upper' field 'limit' stay apart)
+        self.prefixes: dict[str, str] = {}
+        taken: set[str] = set()
+        for cb in sub.blocks:
+            base = re.sub("_{2,}", "_", IDENT.sub("_", self.relative(cb.path)))
+            name, n = base, 1
+            while name in taken:
+                n += 1
+                name = f"{base}_{n}"
+            taken.add(name)
+            self.prefixes[cb.path] = name + "__"
 
     def relative(self, path: str) -> str:
         return path[self.strip:]
 
     def c_prefix(self, path: str) -> str:
-        return IDENT.sub("_", self.relative(path)) + "_"
+        return self.prefixes[path]
 
 
 def exportable_types() -> list[str]:

@@ -608,3 +608,30 @@ def test_without_fmpy_export_fmu_says_how_to_install_it(folder, tmp_path, monkey
     err = capsys.readouterr().err
     assert "fmpy package, which is not installed" in err and "servolink[fmu]" in err
     assert not (tmp_path / "x.fmu").exists()
+
+
+def test_c_names_of_blocks_and_fields_never_collide(tmp_path):
+    """Block 'pid' field 'upper_limit' and block 'pid_upper' field 'limit', and blocks
+    'g/a' (in a nested subsystem) and 'g_a', all get distinct C names: the FMU compiles
+    (a duplicate struct member would not) and each parameter keeps its own value."""
+    (tmp_path / "inner.yaml").write_text(
+        "servolink: 1\ninputs: [u]\noutputs: [y]\nblocks:\n"
+        "  a: {type: Gain, params: {k: 3.0}}\nlinks:\n  - u -> a.u\n  - a.y -> y\n")
+    (tmp_path / "ctl.yaml").write_text(
+        "servolink: 1\ninputs: [e]\noutputs: [u, n, y1, y2]\nblocks:\n"
+        "  pid: {type: DiscretePID, params: {P: 1.0, I: 0.0, upper_limit: 2.0}}\n"
+        "  pid_upper: {type: Counter, params: {limit: 5}}\n"
+        "  g: {subsystem: inner.yaml}\n"
+        "  g_a: {type: Gain, params: {k: 5.0}}\n"
+        "links:\n  - e -> pid.e, g.u, g_a.u\n  - pid.u -> u\n  - pid_upper.count -> n\n"
+        "  - g.y -> y1\n  - g_a.y -> y2\n")
+    (tmp_path / "top.yaml").write_text(
+        "servolink: 1\nrate: 0.1\nblocks:\n  src: {type: Constant, params: {value: 1.0}}\n"
+        "  ctl: {subsystem: ctl.yaml}\nlinks:\n  - src.y -> ctl.e\n")
+    fmu = tmp_path / "ctl.fmu"
+    assert main(["export-fmu", str(tmp_path / "top.yaml"), "--subsystem", "ctl",
+                 "-o", str(fmu)]) == 0
+    md = fmpy.read_model_description(str(fmu))
+    starts = {v.name: float(v.start) for v in md.modelVariables if v.causality == "parameter"}
+    assert (starts["pid.upper_limit"], starts["pid_upper.limit"]) == (2.0, 5.0)
+    assert (starts["g/a.k"], starts["g_a.k"]) == (3.0, 5.0)
