@@ -28,7 +28,6 @@ from pathlib import Path
 
 import pytest
 
-from tests.e2e.test_dashboard_browser import CHROMIUM_ARGS, _chromium, _missing
 
 pytestmark = pytest.mark.browser
 
@@ -157,19 +156,6 @@ class Attacker:
     def close(self) -> None:
         self.httpd.shutdown()
         self.httpd.server_close()
-
-
-@pytest.fixture(scope="module")
-def browser():
-    try:
-        from playwright.sync_api import sync_playwright
-    except ImportError:
-        _missing("no Playwright: pip install -e '.[browser]'")
-    executable = _chromium()
-    with sync_playwright() as p:
-        chromium = p.chromium.launch(executable_path=executable, args=CHROMIUM_ARGS)
-        yield chromium
-        chromium.close()
 
 
 @pytest.fixture

@@ -18,7 +18,6 @@ SERVOLINK_REQUIRE_BROWSER=1 (as in CI), where they fail.
 from __future__ import annotations
 
 import json
-import os
 import re
 import shutil
 import socket
@@ -36,23 +35,7 @@ pytestmark = pytest.mark.browser
 
 REPO = Path(REPO)
 GRAPH = "graphs/red_object_localization.yaml"
-CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                 "--disable-component-update", "--disable-sync", "--no-first-run"]
-REQUIRED = os.environ.get("SERVOLINK_REQUIRE_BROWSER") == "1"
 SAT_ROW = '.param[data-names~="detect_left.sat"]'  # the linked sat control (both cameras)
-
-
-def _missing(why: str):
-    if REQUIRED:
-        pytest.fail(f"{why} (SERVOLINK_REQUIRE_BROWSER=1)")
-    pytest.skip(why)
-
-
-def _chromium() -> str:
-    path = os.environ.get("CHROMIUM") or shutil.which("chromium") or "/usr/bin/chromium"
-    if not os.path.exists(path):
-        _missing("no Chromium: apt-get install -y chromium")
-    return path
 
 
 def _servolink() -> list[str]:
@@ -123,19 +106,6 @@ class Server:
                 self.process.kill()
                 self.process.wait()
         self.log.close()
-
-
-@pytest.fixture(scope="module")
-def browser():
-    try:
-        from playwright.sync_api import sync_playwright
-    except ImportError:
-        _missing("no Playwright: pip install -e '.[browser]'")
-    executable = _chromium()
-    with sync_playwright() as p:
-        chromium = p.chromium.launch(executable_path=executable, args=CHROMIUM_ARGS)
-        yield chromium
-        chromium.close()
 
 
 @pytest.fixture
