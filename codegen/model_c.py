@@ -27,6 +27,16 @@ from .emitter import CParam, Emitter, c_double, emitter_for
 from .extract import Subsystem
 
 IDENT = re.compile(r"[^A-Za-z0-9_]")
+# Contraction (a*b+c as one fused multiply-add) rounds once instead of twice: the results
+# would differ from Python's. Forbidden in the code itself, not only by -ffp-contract=off,
+# so a rebuild with other flags (-O3 -mfma, -ffp-contract=fast) keeps them. GCC ignores
+# the standard pragma in C (and warns about it with -Wall), so it gets its own.
+FP_CONTRACT_OFF = """#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC optimize ("fp-contract=off")
+#else
+#pragma STDC FP_CONTRACT OFF
+#endif
+"""
 
 
 class Sig:
@@ -194,6 +204,7 @@ unsigned long {name}_sizeof(void);  /* sizeof({name}_Model), for foreign callers
 #endif
 """
     body: list[str] = []
+    body.append(FP_CONTRACT_OFF)
     body.append(f'#include <math.h>\n#include <string.h>\n#include "{name}_model.h"\n')
     body.append(f"void {name}_defaults({name}_Model *m) {{")
     body.append("    memset(m, 0, sizeof *m);")

@@ -10,6 +10,13 @@
  * - Only Real variables; the Integer/Boolean/String functions accept empty requests.
  * - Log messages are escaped for the logger, whose message is a printf format.
  */
+/* No floating-point contraction (fused multiply-add) in the time arithmetic either,
+ * whatever the compiler flags of a rebuild; GCC ignores the standard pragma in C. */
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC optimize ("fp-contract=off")
+#else
+#pragma STDC FP_CONTRACT OFF
+#endif
 #include <string.h>
 
 #include "fmi2Functions.h"

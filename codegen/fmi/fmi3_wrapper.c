@@ -15,6 +15,13 @@
  *   Model Exchange, Scheduled Execution, clocks, other variable types and derivatives
  *   return fmi3Error with a log line (or fmi3OK for an empty request).
  */
+/* No floating-point contraction (fused multiply-add) in the time arithmetic either,
+ * whatever the compiler flags of a rebuild; GCC ignores the standard pragma in C. */
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC optimize ("fp-contract=off")
+#else
+#pragma STDC FP_CONTRACT OFF
+#endif
 #include <string.h>
 
 #include "fmi3Functions.h"

@@ -635,3 +635,31 @@ def test_c_names_of_blocks_and_fields_never_collide(tmp_path):
     starts = {v.name: float(v.start) for v in md.modelVariables if v.causality == "parameter"}
     assert (starts["pid.upper_limit"], starts["pid_upper.limit"]) == (2.0, 5.0)
     assert (starts["g/a.k"], starts["g_a.k"]) == (3.0, 5.0)
+
+
+# -- a hostile rebuild of sources/ (issue 12, item 7) --------------------------------------
+
+@pytest.mark.skipif(os.uname().machine != "x86_64", reason="-mfma and vfmadd are x86_64")
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_hostile_rebuild_of_the_sources_has_no_fused_multiply_add(folder, tmp_path, fmi):
+    """The sources forbid contraction themselves: -O3 -mfma -ffp-contract=fast (what a
+    user's CMake may pass) fuses no multiply-add in the model nor in the wrapper."""
+    from servolink.codegen.build import compiler
+    from servolink.codegen.fmi.package import fmi_headers
+
+    path = export_fmu(str(folder / "pid_loop.yaml"), "controller",
+                      str(tmp_path / f"src{fmi}.fmu"), fmi=fmi, sources_only=True)
+    with zipfile.ZipFile(path) as archive:
+        archive.extractall(tmp_path / "fmu")
+    sources = tmp_path / "fmu" / "sources"
+    model = [p.name for p in sources.glob("*_model.c")]
+    assert len(model) == 1
+    for name in (*model, f"fmi{fmi}_wrapper.c"):
+        obj = str(tmp_path / f"{name}.o")
+        subprocess.run([compiler(), "-std=c99", "-O3", "-mfma", "-ffp-contract=fast", "-c",
+                        "-I.", f"-I{fmi_headers()}", name, "-o", obj], cwd=sources,
+                       check=True, capture_output=True)
+        dump = subprocess.run(["objdump", "-d", obj], capture_output=True, text=True,
+                              check=True).stdout
+        assert "vfmadd" not in dump and "vfnmadd" not in dump and "vfmsub" not in dump, name
+
