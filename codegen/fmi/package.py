@@ -40,6 +40,9 @@ PLATFORM = {2: "linux64", 3: "x86_64-linux"}  # the host's binaries/ folder
 # The FMU binary's flags, exactly as the issue specifies (no fast-math; -fPIC/-shared make
 # it a shared library, -I/-l find the headers and libm).
 FMU_CFLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-fvisibility=hidden"]
+# What a rebuild must keep for bit-identical results (the sources also forbid contraction
+# by pragma; these cover compilers that ignore it).
+REQUIRED_CFLAGS = ["-ffp-contract=off", "-fno-fast-math"]
 GENERATOR = "servolink 0.1.0"
 LOG_CATEGORIES = [("logStatusError", "calls refused or failed, and why"),
                   ("logStatusWarning", "warnings"),
@@ -433,7 +436,11 @@ def makefile(code: ModelCode) -> str:
     n = code.name
     return f"""# Build the example program of the generated model '{n}' (servolink export-c).
 CC ?= cc
-CFLAGS ?= -std=c99 -O2 -ffp-contract=off
+CFLAGS ?= -std=c99 -O2
+# Required for results bit-identical to the servolink simulation (no contraction into
+# fused multiply-adds, no fast-math): appended to any CFLAGS, from the environment or the
+# command line, so they cannot be dropped.
+override CFLAGS += {" ".join(REQUIRED_CFLAGS)}
 
 {n}: {n}_model.c {n}_model.h main.c
 \t$(CC) $(CFLAGS) -o $@ {n}_model.c main.c -lm

@@ -663,3 +663,20 @@ def test_hostile_rebuild_of_the_sources_has_no_fused_multiply_add(folder, tmp_pa
                               check=True).stdout
         assert "vfmadd" not in dump and "vfnmadd" not in dump and "vfmsub" not in dump, name
 
+
+@pytest.mark.skipif(shutil.which("make") is None, reason="no make")
+def test_makefile_keeps_the_required_flags_under_an_environment_cflags(folder, tmp_path):
+    """CFLAGS from the environment (or the make command line) adds to the flags, but
+    cannot drop -ffp-contract=off nor -fno-fast-math (issue 12, item 8)."""
+    out = tmp_path / "c"
+    assert main(["export-c", str(folder / "loop.yaml"), "--subsystem", "controller",
+                 "-o", str(out)]) == 0
+    env = {**os.environ, "CFLAGS": "-O3"}
+    for extra in ([], ["CFLAGS=-O3 -ffast-math"]):
+        dry = subprocess.run(["make", "-n", *extra], cwd=out, env=env, check=True,
+                             capture_output=True, text=True).stdout
+        line = next(x for x in dry.splitlines() if "controller_model.c" in x)
+        assert "-O3" in line, line
+        assert "-ffp-contract=off" in line and "-fno-fast-math" in line, line
+        # the required flags come last, so they win over what was passed
+        assert line.index("-ffp-contract=off") > line.index("-O3"), line
