@@ -43,6 +43,9 @@ class CParam:
     min: float | None = None  # the declared bounds in force (FMU min/max; setters check)
     max: float | None = None
     strict_min: bool = False
+    integer: bool = False  # whole numbers only (an int parameter)
+    allow_inf: bool = False  # +-inf accepted (an open limit); NaN never is
+    accepted: str = ""  # the declaration's words for what it accepts (messages)
 
     @property
     def size(self) -> int:
@@ -134,7 +137,12 @@ class Emitter:
         return CParam(name=f"{relative}.{name}", c_name=f"{self.prefix}{name}", value=value,
                       tunable=decl.tunable if tunable is None else tunable,
                       units=decl.units, doc=decl.doc, min=lo, max=hi,
-                      strict_min=decl.strict_min)
+                      strict_min=decl.strict_min, integer=decl.integer,
+                      allow_inf=decl.allow_inf, accepted=decl.accepted(self.block))
+
+    def label(self, name: str) -> str:
+        """Parameter `name` as the FMU and the messages name it ('pid.lower_limit')."""
+        return f"{self.ctx.relative(self.cb.path)}.{name}"
 
     def tunable_params(self) -> list[CParam]:
         """Every tunable parameter of the block, in declaration order."""
@@ -149,6 +157,14 @@ class Emitter:
 
     # -- declarations ---------------------------------------------------------------------
     def parameters(self) -> list[CParam]:
+        return []
+
+    def checks(self) -> list[tuple[str, str, str]]:
+        """The cross-parameter rules of the block's check(), for the C setters: (C
+        condition over param_ref()s that must hold, the parameter check() names, words for
+        what is accepted). A set that breaks one is refused and changes nothing. Each
+        parameter's declared bounds (NaN, inf, min/max, whole numbers) are checked by
+        model_c for every parameter: do not repeat them here."""
         return []
 
     def states(self) -> list[CVar]:

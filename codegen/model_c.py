@@ -66,6 +66,9 @@ class Variable:
     units: str = ""
     min: float | None = None  # the declared bounds (finite ones; FMI has no open bounds)
     max: float | None = None
+    # what a set must satisfy: (C condition over `value` and the trial's m->P, words for
+    # what is accepted), tested in order: declared bounds, then the blocks' checks()
+    checks: list[tuple[str, str]] = field(default_factory=list)
 
 
 @dataclass
@@ -157,6 +160,7 @@ def generate(sub: Subsystem) -> ModelCode:
     name = sub.c_name
     params: list[tuple[Emitter, CParam]] = [(em, p) for em in emitters for p in em.parameters()]
     variables = _variables(sub, params)
+    _add_checks(variables, params, emitters)
     lines_p = [f"    double {p.c_name}" + (f"[{p.size}]" if p.size > 1 else "") + ";"
                for _, p in params] or ["    double unused_;"]
     states = [v for em in emitters for v in em.states()]
@@ -196,8 +200,13 @@ void {name}_defaults({name}_Model *m);    /* parameter values of the graph */
 void {name}_initialize({name}_Model *m);  /* initial states; call after defaults/sets */
 void {name}_step({name}_Model *m);        /* one base tick */
 void {name}_terminate({name}_Model *m);
-/* Variables by value reference (see the variable table): 0 on success. */
+/* Variables by value reference (see the variable table): 0 on success, -1 for no such
+ * variable; a set returns 1 and changes nothing when the value is refused: a parameter's
+ * declared bounds and its block's cross-parameter rules are checked on a trial copy. */
 int {name}_set({name}_Model *m, unsigned vr, double value);
+/* Why {name}_set(m, vr, value) would refuse the value (words for what is accepted), or
+ * NULL when it would take it. */
+const char *{name}_set_refusal(const {name}_Model *m, unsigned vr, double value);
 int {name}_get(const {name}_Model *m, unsigned vr, double *value);
 unsigned long {name}_sizeof(void);  /* sizeof({name}_Model), for foreign callers */
 
@@ -348,9 +357,87 @@ def _variables(sub: Subsystem, params: list[tuple[Emitter, CParam]]) -> list[Var
     return variables
 
 
+def c_string(text: str) -> str:
+    """A C string literal of `text` (non-ASCII as octal escapes of its UTF-8 bytes)."""
+    out = []
+    for byte in text.encode():
+        ch = chr(byte)
+        if ch in '"\\':
+            out.append("\\" + ch)
+        elif 32 <= byte < 127 and ch != "?":  # no trigraphs
+            out.append(ch)
+        else:
+            out.append(f"\\{byte:03o}")
+    return '"' + "".join(out) + '"'
+
+
+def _declared(p: CParam) -> str:
+    """The C condition on `value` that a value of p's declaration accepts (Param.validate:
+    never NaN, inf only where allowed, min (strict or not), max, whole numbers)."""
+    terms = ["!isnan(value)"]
+    if not p.allow_inf:
+        terms.append("isfinite(value)")
+    if p.min is not None and not (p.min == -math.inf and not p.strict_min):
+        terms.append(f"value {'>' if p.strict_min else '>='} {c_double(p.min)}")
+    if p.max is not None and p.max != math.inf:
+        terms.append(f"value <= {c_double(p.max)}")
+    if p.integer:
+        terms.append("(isinf(value) || value == floor(value))" if p.allow_inf else
+                     "value == floor(value)")
+    return " && ".join(terms)
+
+
+P_REF = re.compile(r"m->P\.([A-Za-z0-9_]+(?:\[\d+\])?)")
+
+
+def _add_checks(variables: list[Variable], params: list[tuple[Emitter, CParam]],
+                emitters: list[Emitter]) -> None:
+    """Each parameter variable's checks: the declared bounds of every block parameter it
+    sets, then each block rule (Emitter.checks()) whose condition reads one of its fields."""
+    by_field = {}
+    for _, p in params:
+        for j in range(p.size):
+            by_field[f"P.{p.c_name}" + (f"[{j}]" if p.size > 1 else "")] = p
+    rules = []
+    for em in emitters:
+        for condition, param, words in em.checks():
+            refs = {f"P.{ref}" for ref in P_REF.findall(condition)}
+            if not refs:
+                raise TypeError(f"{type(em).__name__}.checks(): {condition!r} (for "
+                                f"{param}) reads no parameter")
+            rules.append((condition, words, refs))
+    for var in variables:
+        if var.causality != "parameter":
+            continue
+        for f in var.fields:
+            p = by_field[f]
+            var.checks.append((_declared(p), p.accepted))
+        for condition, words, refs in rules:
+            if any(f in refs or f.split("[")[0] in refs for f in var.fields):
+                var.checks.append((condition, words))
+
+
 def _accessors(name: str, variables: list[Variable]) -> list[str]:
-    out = [f"int {name}_set({name}_Model *m, unsigned vr, double value) {{",
+    out = [f"const char *{name}_set_refusal(const {name}_Model *model, unsigned vr, "
+           "double value) {",
+           f"    struct {{ {name}_P P; }} trial, *const m = &trial;  /* the rules read m->P */",
+           "    trial.P = model->P;",
            "    switch (vr) {"]
+    for var in variables:
+        if var.causality != "parameter":
+            continue
+        out.append(f"    case {var.vr}u:")
+        declared = len(var.fields)
+        for condition, words in var.checks[:declared]:
+            out.append(f"        if (!({condition})) return {c_string(words)};")
+        out.append("        " + " ".join(f"m->{f} = value;" for f in var.fields))
+        for condition, words in var.checks[declared:]:
+            out.append(f"        if (!({condition})) return {c_string(words)};")
+        out.append("        return NULL;")
+    out += ["    default: (void)m; (void)value; return NULL;", "    }", "}", ""]
+    out += [f"int {name}_set({name}_Model *m, unsigned vr, double value) {{",
+            f"    if ({name}_set_refusal(m, vr, value) != NULL) return 1;",
+            "    switch (vr) {"]
     for var in variables:
         if var.causality == "output":
             continue

@@ -13,6 +13,12 @@ class DiscreteIntegratorEmitter(Emitter):
         return [self.param("K"), self.param("upper_limit"), self.param("lower_limit"),
                 self.param("initial")]
 
+    def checks(self):
+        """DiscreteIntegrator.check(): the limits in order."""
+        P, L = self.param_ref, self.label
+        return [(f"!({P('lower_limit')} > {P('upper_limit')})", "lower_limit",
+                 f"{L('lower_limit')} <= {L('upper_limit')}")]
+
     def out_widths(self, in_widths):
         self.width = in_widths[0]
         if len(in_widths) > 1 and in_widths[1] != 1:

@@ -18,6 +18,22 @@ class DiscretePIDEmitter(Emitter):
         return self.tunable_params() + [self.param("initial_integrator"),
                                         self.param("initial_filter")]
 
+    def checks(self):
+        """DiscretePID.check(): the limits in order; PID-4 (_check_filter): a forward
+        Euler filter needs N*Ts < 2 while D or initial_filter is nonzero."""
+        P, L = self.param_ref, self.label
+        rules = [(f"!({P('lower_limit')} > {P('upper_limit')})", "lower_limit",
+                  f"{L('lower_limit')} <= {L('upper_limit')}")]
+        b = self.block
+        if b.filter_method == "forward_euler":
+            Ts = float(b.Ts)
+            rules.append((f"!({P('N')} * {_c(Ts)} >= 2.0 && ({P('D')} != 0.0 || "
+                          f"{P('initial_filter')} != 0.0))", "N",
+                          f"{L('N')} * Ts < 2 (N < {2.0 / Ts:g} with Ts = {Ts:g} s) for the "
+                          f"forward Euler derivative filter, unless {L('D')} and "
+                          f"{L('initial_filter')} are 0"))
+        return rules
+
     def out_widths(self, in_widths):
         for name, w in zip(("e", "reset", "track"), in_widths):
             if w != 1:

@@ -10,6 +10,13 @@ class DiscreteTransferFunctionEmitter(Emitter):
     def parameters(self):
         return [self.param("num"), self.param("den")]
 
+    def checks(self):
+        """DiscreteTransferFunction.check(): den[0] is not 0 (the lengths are fixed in the
+        FMU, so the other rules of check() cannot be broken by a set)."""
+        name = "den[1]" if self.param("den").size > 1 else "den"
+        return [(f"{self._coef('den', 0)} != 0.0", "den",
+                 f"{self.label(name)} (the leading coefficient) not 0")]
+
     def out_widths(self, in_widths):
         if in_widths[0] != 1:
             raise self.unsupported("u width", in_widths[0], "a scalar input")

@@ -10,6 +10,11 @@ class SaturationEmitter(Emitter):
     def parameters(self):
         return [self.param("lower"), self.param("upper")]
 
+    def checks(self):
+        """Saturation.check(): lower <= upper."""
+        P, L = self.param_ref, self.label
+        return [(f"!({P('lower')} > {P('upper')})", "lower", f"{L('lower')} <= {L('upper')}")]
+
     def output(self, ins, outs):
         u, y = ins[0], outs[0]
         lo, hi = self.param_ref("lower"), self.param_ref("upper")

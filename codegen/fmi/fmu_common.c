@@ -314,6 +314,57 @@ static const char *sl_refuse_set(const SL_Core *core, unsigned vr) {
     return "the FMU is terminated";
 }
 
+/* The model's <name>_set_refusal (model_c.py), named after the glue header's SL_set. */
+#ifndef SL_set_refusal
+#define SL_PASTE_(a, b) a##b
+#define SL_PASTE(a, b) SL_PASTE_(a, b)
+#define SL_set_refusal SL_PASTE(SL_set, _refusal)
+#endif
+
+/* The parameter values of one call are checked together on a trial copy of the model, as
+ * Python checks a change request whole: a value the model refuses now is tried again once
+ * the others are in (lower and upper moved past each other); a value still refused when
+ * nothing more goes in refuses the call, logged as "<name>: <value> refused; accepted:
+ * <words>", and the model keeps every previous value. */
+static SL_Status sl_set_checked(SL_Core *core, const char *function, const unsigned vr[],
+                                size_t nvr, const double values[]) {
+    SL_Model *trial = (SL_Model *)malloc(sizeof(SL_Model) + nvr);
+    unsigned char *done;
+    size_t i, j, left = nvr;
+    int progress = 1;
+    if (trial == NULL) {
+        sl_log(core, SL_ERROR, "%s: out of memory", function);
+        return SL_ERROR;
+    }
+    *trial = core->model;
+    done = (unsigned char *)(trial + 1);
+    for (i = 0; i < nvr; ++i) {  /* a value set again later in the call is not the last */
+        done[i] = 0;
+        for (j = i + 1; j < nvr && !done[i]; ++j) done[i] = vr[j] == vr[i];
+        left -= done[i];
+    }
+    while (left > 0 && progress) {
+        progress = 0;
+        for (i = 0; i < nvr; ++i) {
+            if (done[i] || SL_set_refusal(trial, vr[i], values[i]) != NULL) continue;
+            SL_set(trial, vr[i], values[i]);
+            done[i] = 1;
+            --left;
+            progress = 1;
+        }
+    }
+    if (left > 0) {
+        for (i = 0; done[i]; ++i) continue;
+        sl_log(core, SL_ERROR, "%s: %s: %g refused; accepted: %s", function,
+               SL_VARIABLES[vr[i]].name, values[i], SL_set_refusal(trial, vr[i], values[i]));
+        free(trial);
+        return SL_ERROR;
+    }
+    core->model = *trial;
+    free(trial);
+    return SL_OK;
+}
+
 static SL_Status sl_set_reals(void *c, const char *function, const unsigned vr[], size_t nvr,
                               const double values[], size_t nvalues) {
     SL_Status status;
@@ -331,10 +382,12 @@ static SL_Status sl_set_reals(void *c, const char *function, const unsigned vr[]
                    sl_known(vr[i]) ? "')" : "", sl_mode_name(core->mode), why);
             return SL_ERROR;
         }
-    }
-    for (i = 0; i < nvr; ++i) {
-        SL_set(&core->model, vr[i], values[i]);
         parameters |= SL_VARIABLES[vr[i]].causality == SL_PARAMETER;
+    }
+    if (parameters) {
+        if (sl_set_checked(core, function, vr, nvr, values) != SL_OK) return SL_ERROR;
+    } else {
+        for (i = 0; i < nvr; ++i) SL_set(&core->model, vr[i], values[i]);  /* inputs */
     }
     /* in initialization mode, outputs and initial states follow the parameters at once */
     if (parameters && core->mode == SL_MODE_INITIALIZATION) SL_initialize(&core->model);

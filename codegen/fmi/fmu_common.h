@@ -22,6 +22,9 @@
  *   (they take effect at the next tick, as Simulator.stage() does); fixed parameters only
  *   before ExitInitializationMode; inputs before and at communication points; outputs
  *   never. A refused call returns an error, logs why and changes nothing.
+ * - A parameter value is checked by the model (<name>_set_refusal: its declared bounds
+ *   and its block's cross-parameter rules, all values of a call together): a refused
+ *   value is logged as "<name>: <value> refused; accepted: <words>".
  * - The FMU state is a copy of the model struct (and the start time); serialized as a
  *   header (magic, format version, struct size, instantiation token) and its bytes.
  * - No globals other than const tables: instances are independent.
