@@ -295,10 +295,13 @@ def build_description(code: ModelCode) -> str:
     config = _attrs(modelIdentifier=code.name,
                     description="build with -std=c99 -O2 -ffp-contract=off "
                                 "-fvisibility=hidden -fPIC -shared ... -lm")
+    # the options the bit-identical results need (the sources also forbid contraction by
+    # pragma); no preprocessor definitions are needed, the headers are all in sources/
+    files_set = _attrs(language="C99", compilerOptions=" ".join(REQUIRED_CFLAGS))
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiBuildDescription fmiVersion="3.0">
   <BuildConfiguration{config}>
-    <SourceFileSet language="C99">
+    <SourceFileSet{files_set}>
 {files}
     </SourceFileSet>
   </BuildConfiguration>
