@@ -13,6 +13,18 @@ from servolink.runtime.api.params import Param
 from .description import FMI2_TYPES, FMI3_TYPES, Description, describe, port_name
 
 
+
+def _logger_proxy() -> Any:
+    """fmpy's native FMI 2 logger proxy (it formats the FMU's printf-style messages), or
+    None where fmpy ships no helper library for the platform (it has one for x86_64
+    Linux, Windows and macOS only; importing fmpy.logging then raises OSError)."""
+    try:
+        from fmpy.logging import addLoggerProxy
+    except (ImportError, AttributeError, OSError):
+        return None
+    return addLoggerProxy
+
+
 class _Group:
     """Variables of one FMI type read or written with one call and preallocated arrays."""
 
@@ -233,7 +245,10 @@ class FMU(Block):
             return b.decode("utf-8", "replace") if isinstance(b, bytes) else str(b or "")
         label = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"][status] \
             if 0 <= status <= 5 else str(status)
-        line = f"[{label}] {text(category)}: {text(message)}"
+        message = text(message)
+        if getattr(self, "_raw_log", False):  # a format: '%%' is a literal '%'
+            message = message.replace("%%", "%")
+        line = f"[{label}] {text(category)}: {message}"
         self._log.append(line)
         del self._log[:-20]
         if self.logging or status >= 1:
@@ -250,8 +265,15 @@ class FMU(Block):
                 lambda env, inst, status, cat, msg: self._log_message(status, cat, msg))
             self._callbacks.allocateMemory = fmi2.fmi2CallbackAllocateMemoryTYPE(calloc)
             self._callbacks.freeMemory = fmi2.fmi2CallbackFreeMemoryTYPE(free)
-            from fmpy.logging import addLoggerProxy
-            addLoggerProxy(ctypes.byref(self._callbacks))
+            proxy = _logger_proxy()
+            if proxy is not None:
+                proxy(ctypes.byref(self._callbacks))
+            else:  # the logger gets the FMU's printf format without its arguments
+                self._raw_log = True
+                if self.logging:
+                    self.warn("fmpy's logging helper is not available on this platform: "
+                              "the FMU's log messages are shown without their printf "
+                              "arguments")
             fmu = fmi2.FMU2Slave(guid=desc.guid, unzipDirectory=self._dir,
                                  modelIdentifier=desc.identifier, instanceName=name)
             self._fmu = fmu

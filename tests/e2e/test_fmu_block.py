@@ -512,3 +512,46 @@ def test_the_thesis_graph_runs_without_fmpy(tmp_path):
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert "ran 3 ticks" in done.stdout + done.stderr
+
+
+def _no_logging_helper(monkeypatch):
+    """fmpy.logging as on a platform fmpy ships no helper library for: importing it
+    raises the OSError of ctypes' LoadLibrary."""
+    import types
+
+    broken = types.ModuleType("fmpy.logging")
+
+    def missing(name):
+        raise OSError(f"{fmpy.__path__[0]}/logging/{fmpy.platform}/logging.so: cannot open "
+                      "shared object file: No such file or directory")
+    broken.__getattr__ = missing
+    monkeypatch.setitem(sys.modules, "fmpy.logging", broken)
+
+
+@pytest.mark.parametrize("logging", [False, True])
+def test_runs_without_fmpys_logging_helper(acc2, tmp_path, monkeypatch, capfd, logging):
+    """fmpy's logger proxy library exists for x86_64 Linux, Windows and macOS only (issue
+    12): elsewhere the block runs with the plain callback, and says so only when asked to
+    log."""
+    _no_logging_helper(monkeypatch)
+    block = make_block("FMU", Ts=0.05, file=acc2, logging=logging)
+    us, bs = [1.0, 2.0, -0.5], [0.0, 0.1, 0.2]
+    try:
+        got = simulate(block, list(zip(us, bs)))
+    finally:
+        block.stop()
+    assert [g[0] for g in got] == [w[0] for w in reference(us, bs, 0.05)]
+    err = capfd.readouterr().err
+    assert ("logging helper is not available" in err) == logging, err
+    graph = tmp_path / "g.yaml"
+    graph.write_text(f"""servolink: 1
+rate: 0.1
+blocks:
+  big: {{type: Step, params: {{step_time: 0.2, initial: 0.0, final: 1000000000.0}}}}
+  acc: {{type: FMU, params: {{file: "{acc2}", input_vars: [u]}}}}
+links:
+  - big.y -> acc.u
+""")
+    with pytest.raises(RunError) as info:  # the FMU's own message, unformatted
+        Simulator(compile_file(str(graph))).run(steps=5)
+    assert "out of range" in str(info.value) and "t = 0.2" in str(info.value)
