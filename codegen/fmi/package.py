@@ -36,7 +36,6 @@ HERE = Path(__file__).resolve().parent
 GLUE_HEADER = "servolink_fmu.h"
 WRAPPERS = {2: "fmi2_wrapper.c", 3: "fmi3_wrapper.c"}
 COMMON = ("fmu_common.h", "fmu_common.c")  # #included by both wrappers
-PLATFORM = {2: "linux64", 3: "x86_64-linux"}  # the host's binaries/ folder
 # The FMU binary's flags, exactly as the issue specifies (no fast-math; -fPIC/-shared make
 # it a shared library, -I/-l find the headers and libm).
 FMU_CFLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-fvisibility=hidden"]
@@ -69,6 +68,19 @@ def fmi_headers() -> str:
     if not (folder / "fmi2Functions.h").is_file() or not (folder / "fmi3Functions.h").is_file():
         raise GraphError(f"no FMI headers in {folder}", hint="reinstall fmpy (>= 0.3.20)")
     return str(folder)
+
+
+def host_platform(fmi: int) -> str:
+    """The binaries/ folder of this machine's binary, as the installed fmpy names it (and
+    looks for it): FMI 3's platform tuple <arch>-<sys> (x86_64-linux, aarch64-linux,
+    x86_64-darwin, ...); FMI 2's linux64 / win64 / darwin64 (FMI 2 has no standard name
+    for aarch64 Linux: fmpy says linux64 there too)."""
+    try:
+        import fmpy
+    except ImportError as exc:
+        raise GraphError("export-fmu takes the platform names from the fmpy package, which "
+                         "is not installed", hint=FMPY_INSTALL_HINT) from exc
+    return fmpy.platform if int(fmi) == 2 else fmpy.platform_tuple
 
 
 def wrapper_source(fmi: int) -> str:
@@ -399,7 +411,7 @@ def fmu_files(code: ModelCode, fmi: int, sources_only: bool = False) -> dict[str
     for name, text in fmu_sources(code, fmi).items():
         files[f"sources/{name}"] = text.encode()
     if not sources_only:
-        files[f"binaries/{PLATFORM[fmi]}/{code.name}.so"] = build_binary(code, fmi)
+        files[f"binaries/{host_platform(fmi)}/{code.name}.so"] = build_binary(code, fmi)
     return files
 
 
