@@ -16,13 +16,14 @@
 
 #include "fmu_common.h"
 
-#define SL_SERIAL_VERSION 1u
+#define SL_SERIAL_VERSION 2u  /* 2: with the communication time */
 #define SL_TOKEN_BYTES 40
 
 typedef struct {
     unsigned magic;
     SL_Model model;
     double start_time;
+    double comm_time;
 } SL_State;
 
 typedef struct {
@@ -31,6 +32,7 @@ typedef struct {
     uint32_t model_size;
     char token[SL_TOKEN_BYTES];
     double start_time;
+    double comm_time;
 } SL_SerialHeader;
 
 #define SL_SERIAL_SIZE (sizeof(SL_SerialHeader) + sizeof(SL_Model))
@@ -119,8 +121,9 @@ static SL_Status sl_set_debug_logging(void *c, const char *function, int on, siz
     return SL_OK;
 }
 
+/* The current communication time (the importer's last t + h), not the tick grid's. */
 static double sl_time(const SL_Core *core) {
-    return core->start_time + (double)core->model.tick * SL_BASE_PERIOD;
+    return core->comm_time;
 }
 
 /* -- creation and destruction ----------------------------------------------------------- */
@@ -191,6 +194,7 @@ static SL_Status sl_setup_experiment(void *c, const char *function, double start
         return SL_ERROR;
     }
     core->start_time = start_time;
+    core->comm_time = start_time;
     return SL_OK;
 }
 
@@ -223,30 +227,42 @@ static SL_Status sl_reset(void *c, const char *function) {
     if (core->mode & (SL_MODE_INITIALIZATION | SL_MODE_STEP)) SL_terminate(&core->model);
     SL_defaults(&core->model);
     core->start_time = 0.0;
+    core->comm_time = 0.0;
     core->mode = SL_MODE_INSTANTIATED;
     return SL_OK;
 }
 
+/* doStep(t, h): t must be the current communication time (within 1e-6 of a period plus
+ * 1e-12 relative); h > 0 may be any length. The ticks run are those whose grid time
+ * start + k * T lies in [t, t + h): the tick counter goes up to the number of grid points
+ * before t + h, where a grid point within SL_GRID_TOL periods (plus 1e-12 relative) after
+ * t + h counts as t + h itself (floating-point noise: 1.005000000001 is 1.005). A step that
+ * reaches no new grid point runs nothing; the next step catches up. The communication time
+ * becomes t + h, kept apart from the integer tick grid, so odd steps never drift. */
+#define SL_GRID_TOL 1e-9
+
 static SL_Status sl_do_step(void *c, const char *function, double t, double h) {
     SL_Core *core = sl_check(c, function, SL_MODE_STEP);
-    double ticks, whole, now;
-    uint64_t n, i;
+    double now, end, ticks;
+    uint64_t n;
     if (core == NULL) return SL_ERROR;
-    now = sl_time(core);
+    now = core->comm_time;
     if (!(fabs(t - now) <= 1e-6 * SL_BASE_PERIOD + 1e-12 * fabs(now))) {
         sl_log(core, SL_ERROR, "%s: communication point %.17g, but the FMU is at "
                "t = %.17g", function, t, now);
         return SL_ERROR;
     }
-    ticks = h / SL_BASE_PERIOD;
-    whole = floor(ticks + 0.5);
-    if (!(h > 0.0) || !(whole >= 1.0) || !(fabs(ticks - whole) <= 1e-6) || whole > 1e15) {
-        sl_log(core, SL_ERROR, "%s: step size %.17g is not a whole multiple of the base "
-               "period %.17g s", function, h, (double)SL_BASE_PERIOD);
+    end = t + h;
+    ticks = (end - core->start_time) / SL_BASE_PERIOD;
+    if (!(h > 0.0) || !isfinite(end) || !(ticks <= 1e15)) {
+        sl_log(core, SL_ERROR, "%s: step size %.17g is not a positive finite step "
+               "(base period %.17g s)", function, h, (double)SL_BASE_PERIOD);
         return SL_ERROR;
     }
-    n = (uint64_t)whole;
-    for (i = 0; i < n; ++i) SL_step(&core->model);
+    ticks = ceil(ticks - SL_GRID_TOL - 1e-12 * fabs(ticks));  /* grid points before end */
+    n = ticks > 0.0 ? (uint64_t)ticks : 0;
+    while (core->model.tick < n) SL_step(&core->model);
+    core->comm_time = end;
     return SL_OK;
 }
 
@@ -433,6 +449,7 @@ static SL_Status sl_get_state(void *c, const char *function, void **slot) {
     state->magic = SL_STATE_MAGIC;
     state->model = core->model;
     state->start_time = core->start_time;
+    state->comm_time = core->comm_time;
     *slot = state;
     return SL_OK;
 }
@@ -445,6 +462,7 @@ static SL_Status sl_set_state(void *c, const char *function, void *s) {
     if (state == NULL) return SL_ERROR;
     core->model = state->model;
     core->start_time = state->start_time;
+    core->comm_time = state->comm_time;
     return SL_OK;
 }
 
@@ -492,6 +510,7 @@ static SL_Status sl_serialize(void *c, const char *function, void *s, void *buff
     header.model_size = (uint32_t)sizeof(SL_Model);
     strncpy(header.token, SL_TOKEN, SL_TOKEN_BYTES - 1);
     header.start_time = state->start_time;
+    header.comm_time = state->comm_time;
     memcpy(buffer, &header, sizeof header);
     memcpy((unsigned char *)buffer + sizeof header, &state->model, sizeof(SL_Model));
     return SL_OK;
@@ -532,6 +551,7 @@ static SL_Status sl_deserialize(void *c, const char *function, const void *buffe
     if (state == NULL) return SL_ERROR;
     state->magic = SL_STATE_MAGIC;
     state->start_time = header.start_time;
+    state->comm_time = header.comm_time;
     memcpy(&state->model, (const unsigned char *)buffer + sizeof header, sizeof(SL_Model));
     *slot = state;
     return SL_OK;

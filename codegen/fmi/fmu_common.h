@@ -13,11 +13,12 @@
  *   SL_VR0_IS_TIME                     1 if value reference 0 is the independent 'time'
  *
  * Semantics shared by both versions (the wrappers add what their FMI version specifies):
- * - doStep(t, h) runs h / base period ticks of the model; h must be a whole multiple of
- *   the base period (within 1e-6 of a period), otherwise an error with a log message.
- *   The outputs after doStep are those of the last tick run: with one doStep per base
- *   period, doStep(t_k, T) computes the outputs of the tick at t_k from the inputs set
- *   before it, exactly as the Python scheduler's tick k.
+ * - doStep(t, h), any h > 0, runs the ticks whose grid time start + k * T lies in
+ *   [t, t + h) (a grid point within 1e-9 of a period after t + h counts as t + h); t must
+ *   be the current communication time (the previous t + h), otherwise an error. A step
+ *   that reaches no new grid point runs nothing. The outputs after doStep are those of the
+ *   last tick run: with one doStep per base period, doStep(t_k, T) computes the outputs of
+ *   the tick at t_k from the inputs set before it, exactly as the Python scheduler's tick k.
  * - Tunable parameters may be set before initialization and at communication points
  *   (they take effect at the next tick, as Simulator.stage() does); fixed parameters only
  *   before ExitInitializationMode; inputs before and at communication points; outputs
@@ -25,7 +26,8 @@
  * - A parameter value is checked by the model (<name>_set_refusal: its declared bounds
  *   and its block's cross-parameter rules, all values of a call together): a refused
  *   value is logged as "<name>: <value> refused; accepted: <words>".
- * - The FMU state is a copy of the model struct (and the start time); serialized as a
+ * - The FMU state is a copy of the model struct (and the start and communication
+ *   times); serialized as a
  *   header (magic, format version, struct size, instantiation token) and its bytes.
  * - No globals other than const tables: instances are independent.
  * - Errors are always reported through the logger; other messages only with logging on.
@@ -64,7 +66,8 @@ typedef void (*SL_Emit)(const SL_Core *core, SL_Status status, const char *categ
 struct SL_Core {
     unsigned magic;
     SL_Model model;
-    double start_time;
+    double start_time;     /* the tick grid: tick k is at start_time + k * base period */
+    double comm_time;      /* the current communication time (last t + h) */
     char *name;
     SL_Emit emit;
     int logging;

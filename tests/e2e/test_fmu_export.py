@@ -367,26 +367,30 @@ def test_fixed_parameter_after_initialization_is_refused(unzipped, fmi):
 
 
 @pytest.mark.parametrize("fmi", [2, 3])
-def test_step_size_must_be_a_whole_multiple(folder, unzipped, fmi):
+def test_step_size_need_not_be_a_whole_multiple(folder, unzipped, fmi):
+    # formerly test_step_size_must_be_a_whole_multiple: a non-multiple was an error; now
+    # doStep(t, h) runs the ticks whose grid time lies in [t, t + h) (FMU-5)
     e, u = python_run(folder / "loop.yaml")
     slave = Slave(unzipped[fmi], fmi)
     slave.initialize()
     slave.set("e", e[0])
-    with pytest.raises(FMICallException) as info:
-        slave.fmu.doStep(0.0, 0.015)
-    assert info.value.status == FMI_ERROR
-    assert any("not a whole multiple" in line for line in slave.log)
-    slave.step()
+    slave.fmu.doStep(0.0, 0.015)  # ticks at 0 and 0.01
+    slave.fmu.doStep(0.015, 0.005)  # reaches 0.02: no tick
+    slave.time = 0.02
     slave.set("e", 0.0)
-    slave.step(ticks=3)  # three ticks in one doStep
-    assert slave.time == pytest.approx(0.04)
+    slave.step(ticks=3)  # three ticks in one doStep: 0.02, 0.03, 0.04
+    assert slave.time == pytest.approx(0.05)
     if fmi == 3:
-        assert slave.get("time") == pytest.approx(0.04)
+        assert slave.get("time") == pytest.approx(0.05)
     three_at_once = slave.get("u")
+    with pytest.raises(FMICallException) as info:  # t must be the previous t + h
+        slave.fmu.doStep(0.07, 0.01)
+    assert info.value.status == FMI_ERROR
+    assert any("communication point" in line for line in slave.log)
     slave.close()
     reference = Slave(unzipped[fmi], fmi)
     reference.initialize()
-    one_by_one = reference.run([e[0], 0.0, 0.0, 0.0])
+    one_by_one = reference.run([e[0], e[0], 0.0, 0.0, 0.0])
     reference.close()
     assert three_at_once == one_by_one[-1]
 
