@@ -19,6 +19,8 @@ import re
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from servolink.runtime.api.errors import GraphError
 
 from servolink.runtime.api import registry
@@ -303,9 +305,45 @@ def _bounds(params: list[CParam]) -> tuple[float | None, float | None]:
     return (max(lows) if lows else None), (min(highs) if highs else None)
 
 
+def _indexed(em: Emitter, p: CParam) -> bool:
+    """Whether p is declared as a list (a vector, or a numeric given as a list): it is then
+    exported element by element as name[1], name[2], ... even with one element."""
+    value = getattr(em.block, p.name.rsplit(".", 1)[1], None)
+    return isinstance(value, (list, tuple)) or (isinstance(value, np.ndarray) and value.ndim > 0)
+
+
+def _agreed_units(units: list[str]) -> str:
+    """The units that every declaring one of `units` gives ("" where none or they differ);
+    an empty entry declares nothing (a generic block port or parameter)."""
+    declared = {u for u in units if u}
+    return declared.pop() if len(declared) == 1 else ""
+
+
+def _port_meta(sub: Subsystem, port: Any, causality: str) -> tuple[str, str]:
+    """(description, units) of an FMU input or output: the doc and units of the block
+    ports it feeds (an input) or comes from (an output), each doc after the ports that
+    carry it ('pid.e: error signal; err_pos.a and err_neg.a: left operand')."""
+    strip = len(sub.name) + 1
+    found: list[tuple[str, Any]] = []
+    for cb in sub.blocks:
+        if causality == "input":
+            pairs = zip(cb.in_slots, cb.block.input_ports())
+        else:
+            pairs = zip(cb.out_slots, cb.block.output_ports())
+        found += [(f"{cb.path[strip:]}.{decl.name}", decl) for slot, decl in pairs
+                  if slot == port.slot]
+    docs: dict[str, list[str]] = {}
+    for where, decl in found:
+        docs.setdefault(decl.doc, []).append(where)
+    text = "; ".join(" and ".join(wheres) + (f": {doc}" if doc else "")
+                     for doc, wheres in docs.items())
+    return (text or f"{causality} of {sub.name}"), _agreed_units([d.units for _, d in found])
+
+
 def _variables(sub: Subsystem, params: list[tuple[Emitter, CParam]]) -> list[Variable]:
     """Parameters (a workspace value used whole by block parameters stands for them),
-    then inputs, then outputs; value references in that order."""
+    then inputs, then outputs; value references in that order. A parameter declared as a
+    list is exported as name[1], name[2], ... (even with one element), others as name."""
     variables: list[Variable] = []
     covered: set[str] = set()
     for ws_name, entry in sub.workspace.items():
@@ -317,19 +355,20 @@ def _variables(sub: Subsystem, params: list[tuple[Emitter, CParam]]) -> list[Var
             if entry in deps:
                 raw = em.cb.param_sources.get(pname, (None,))[0]
                 whole = whole and isinstance(raw, str) and raw.strip() == f"${ws_name}"
+                whole = whole and not _indexed(em, p)
                 dependents.append(p)
         if not dependents or not whole or any(d.size > 1 for d in dependents):
             continue
         tunable = all(d.tunable for d in dependents)
-        units = {d.units for d in dependents}
+        sets = "; ".join(d.name + (f": {d.doc}" if d.doc else "") for d in dependents)
         variables.append(Variable(ws_name, 0, "parameter", "tunable" if tunable else "fixed",
                                   float(dependents[0].value), [f"P.{d.c_name}" for d in
                                                                dependents],
-                                  f"workspace parameter of {sub.name}",
-                                  units.pop() if len(units) == 1 else "",
+                                  f"workspace parameter of {sub.name}, sets {sets}",
+                                  _agreed_units([d.units for d in dependents]),
                                   *_bounds(dependents)))
         covered.update(d.c_name for d in dependents)
-    for _, p in params:
+    for em, p in params:
         if p.c_name in covered:
             continue
         if p.size > 1:
@@ -339,19 +378,18 @@ def _variables(sub: Subsystem, params: list[tuple[Emitter, CParam]]) -> list[Var
                                           [f"P.{p.c_name}[{j}]"], p.doc, p.units,
                                           *_bounds([p])))
         else:
-            variables.append(Variable(p.name, 0, "parameter",
-                                      "tunable" if p.tunable else "fixed", float(p.value),
-                                      [f"P.{p.c_name}"], p.doc, p.units, *_bounds([p])))
-    for port in sub.inputs:
-        for j in range(port.width):
-            label = port.name if port.width == 1 else f"{port.name}[{j + 1}]"
-            variables.append(Variable(label, 0, "input", "discrete", 0.0,
-                                      [f"U[{port.offset + j}]"], "subsystem inport"))
-    for port in sub.outputs:
-        for j in range(port.width):
-            label = port.name if port.width == 1 else f"{port.name}[{j + 1}]"
-            variables.append(Variable(label, 0, "output", "discrete", 0.0,
-                                      [f"Y[{port.offset + j}]"], "subsystem outport"))
+            variables.append(Variable(p.name + ("[1]" if _indexed(em, p) else ""), 0,
+                                      "parameter", "tunable" if p.tunable else "fixed",
+                                      float(p.value), [f"P.{p.c_name}"], p.doc, p.units,
+                                      *_bounds([p])))
+    for causality, ports, array in (("input", sub.inputs, "U"), ("output", sub.outputs, "Y")):
+        for port in ports:
+            description, units = _port_meta(sub, port, causality)
+            for j in range(port.width):
+                label = port.name if port.width == 1 else f"{port.name}[{j + 1}]"
+                variables.append(Variable(label, 0, causality, "discrete", 0.0,
+                                          [f"{array}[{port.offset + j}]"], description,
+                                          units))
     for vr, var in enumerate(variables, start=1):  # 0 is FMI 3's time
         var.vr = vr
     return variables

@@ -28,7 +28,8 @@ class CounterEmitter(Emitter):
 
     def parameters(self):
         params = [self.param("initial"), self.param("hit_value")]
-        if self.block.mode != "free_running":
+        # the limit parameter acts in mode limited while the limit input is unconnected
+        if self.block.mode != "free_running" and "limit" not in self.block.connected:
             params.insert(0, self.param("limit"))
         return params
 

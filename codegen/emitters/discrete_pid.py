@@ -15,8 +15,14 @@ class DiscretePIDEmitter(Emitter):
 
 
     def parameters(self):
-        return self.tunable_params() + [self.param("initial_integrator"),
-                                        self.param("initial_filter")]
+        """The tunable parameters and the initial states, without the ones this
+        configuration ignores: Kb acts only under back_calculation anti-windup, Kt only
+        with tracking."""
+        b = self.block
+        unused = ({"Kb"} if b.anti_windup != "back_calculation" else set()) | \
+            ({"Kt"} if not b.tracking else set())
+        return [p for p in self.tunable_params() if p.name.rsplit(".", 1)[1] not in unused] \
+            + [self.param("initial_integrator"), self.param("initial_filter")]
 
     def checks(self):
         """DiscretePID.check(): the limits in order; PID-4 (_check_filter): a forward
@@ -63,7 +69,9 @@ class DiscretePIDEmitter(Emitter):
         lines = [f"{self.var_ref('kNe')} = {g} * {N} * {D};", f"{self.var_ref('kNx')} = {g} * {N};",
                  f"{self.var_ref('ke')} = {'1.0' if ideal else P} + {_c(cI)} * {Ki};"]
         scale = f"({P} != 0.0 ? 1.0 / {P} : 0.0)" if ideal else "1.0"
-        lines.append(f"{self.var_ref('kb')} = {self.param_ref('Kb')} * {scale};")
+        lines.append(f"{self.var_ref('kb')} = " +  # read only under back_calculation
+                     (f"{self.param_ref('Kb')} * {scale};"
+                      if b.anti_windup == "back_calculation" else "0.0;"))
         lines.append(f"{self.var_ref('kt')} = " +
                      (f"{self.param_ref('Kt')} * {scale};" if b.tracking else "0.0;"))
         lines.append(f"{self.var_ref('sgn')} = {P if ideal else '1.0'};")

@@ -6,7 +6,8 @@ class SwitchEmitter(Emitter):
 
 
     def parameters(self):
-        return [self.param("threshold")]
+        # criterion nonzero never reads the threshold: not a parameter then
+        return [] if self.block.criterion == "nonzero" else [self.param("threshold")]
 
     def out_widths(self, in_widths):
         if in_widths[1] != 1:

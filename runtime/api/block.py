@@ -50,6 +50,7 @@ class In:
     optional: bool = False
     default: Any = None  # the value an unconnected optional input reads
     doc: str = ""
+    units: str = ""  # of the signal (an exported FMU port takes them); "": not declared
 
     def __post_init__(self) -> None:
         if self.kind not in PORT_KINDS:
@@ -64,6 +65,7 @@ class Out:
     kind: str = "any"
     initial: Any = 0.0
     doc: str = ""
+    units: str = ""  # of the signal (an exported FMU port takes them); "": not declared
 
     def __post_init__(self) -> None:
         if self.kind not in PORT_KINDS:

@@ -227,7 +227,8 @@ links:
 
 def test_relational_ops_and_switch_criteria(tmp_path):
     ex = export(tmp_path, REL_DUT, REL_TOP)
-    assert "sw_ge.threshold" in ex.names and "sw_nz.threshold" in ex.names
+    assert "sw_ge.threshold" in ex.names
+    assert "sw_nz.threshold" not in ex.names  # criterion nonzero never reads it
     ex.compare(16, changes={9: {"dut/sw_ge.threshold": 1.0, "dut/sw_gt.threshold": 0.0}})
 
 
@@ -293,6 +294,7 @@ links:
 def test_counter_variants_modes_events_and_tuning(tmp_path):
     ex = export(tmp_path, _counter_dut(), COUNTER_TOP)
     assert "fr_bits.limit" not in ex.names and "st_free.limit" in ex.names
+    assert "st_dyn.limit" not in ex.names  # the limit input is connected: never read
     ex.compare(30, changes={12: {"dut/st_free.limit": 1, "dut/rf_ev.hit_value": 0,
                                  "dut/cl_free.limit": 2}})
 
