@@ -348,9 +348,11 @@ def documentation(code: ModelCode, fmi: int) -> str:
 that computes bit-identically what the servolink Python simulation computes.</p>
 <ul>
 <li>Base period (default communication step): {code.base_period!r} s.</li>
-<li><code>doStep(t, h)</code> runs h / base period ticks; h must be a whole multiple of
-the base period. After it, the outputs are those of the last tick run (with one doStep per
-base period: the outputs of the tick at t, from the inputs set before the call).</li>
+<li><code>doStep(t, h)</code> runs the ticks of its own grid that fall in [t, t + h) (a
+grid point within 1e-9 of a period of t + h counts as t + h), whatever h is; a step that
+reaches no grid point runs none. After it, the outputs are those of the last tick run (with
+one doStep per base period: the outputs of the tick at t, from the inputs set before the
+call).</li>
 <li>Tunable parameters may change between doSteps and take effect at the next tick; fixed
 parameters only before initialization ends.</li>
 <li>FMU state: get/set and serialize are supported.</li>
