@@ -152,15 +152,20 @@ def fmus(folder):
                           str(folder / f"controller_fmi{v}.fmu"), fmi=v) for v in (2, 3)}
 
 
-@pytest.fixture(scope="module")
-def unzipped(fmus, tmp_path_factory):
+def unzip_each(fmus, tmp_path_factory, prefix="unzipped"):
+    """Each FMI version's FMU unzipped into a folder of its own (for FMU2Slave/FMU3Slave)."""
     out = {}
     for v, path in fmus.items():
-        target = tmp_path_factory.mktemp(f"unzipped{v}")
+        target = tmp_path_factory.mktemp(f"{prefix}{v}")
         with zipfile.ZipFile(path) as archive:
             archive.extractall(target)
         out[v] = str(target)
     return out
+
+
+@pytest.fixture(scope="module")
+def unzipped(fmus, tmp_path_factory):
+    return unzip_each(fmus, tmp_path_factory)
 
 
 def python_run(graph, steps=STEPS, change_at=None, changes=None):

@@ -18,6 +18,7 @@ from servolink.runtime.build.compiler import compile_file  # noqa: E402
 from servolink.runtime.run.scheduler import Simulator  # noqa: E402
 
 from .test_fmu_export import FMI_ERROR, HAVE_CC, Slave, same_bits  # noqa: E402
+from .test_fmu_export import LOOP as CLOSED_LOOP  # noqa: E402
 
 pytestmark = pytest.mark.skipif(not HAVE_CC, reason="no C compiler")
 
@@ -45,26 +46,7 @@ links:
   - quant.y -> q
   - integ.y -> xi
 """
-LOOP = """servolink: 1
-name: loop
-rate: 0.01
-blocks:
-  ref: {type: Step, params: {step_time: 0.05, initial: 0.0, final: 4.0}}
-  err: {type: Sum, params: {signs: "+-"}}
-  controller: {subsystem: ctl.yaml}
-  plant_in: {type: Gain, params: {k: 0.1}}
-  plant_sum: {type: Sum, params: {signs: "++"}}
-  plant_fb: {type: Gain, params: {k: 0.8}}
-  plant: {type: UnitDelay}
-links:
-  - ref.y -> err.u1
-  - plant.y -> err.u2, plant_fb.u
-  - err.y -> controller.e
-  - controller.u -> plant_in.u
-  - plant_in.y -> plant_sum.u1
-  - plant_fb.y -> plant_sum.u2
-  - plant_sum.y -> plant.u
-"""
+LOOP = CLOSED_LOOP.replace("pi.yaml", "ctl.yaml").replace("final: 1.0", "final: 4.0")
 OUTS = ("u", "c", "y", "q", "xi")
 PATHS = {"u": "sat.y", "c": "cnt.count", "y": "tf.y", "q": "quant.y", "xi": "integ.y"}
 STEPS = 80

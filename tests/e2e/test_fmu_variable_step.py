@@ -6,7 +6,6 @@ before the step that reaches it, and the outputs after a step are those of the l
 run, so after n ticks the output equals the Python simulation's u[n - 1] bit for bit."""
 from __future__ import annotations
 
-import zipfile
 
 import numpy as np
 import pytest
@@ -16,7 +15,7 @@ from fmpy.fmi1 import FMICallException  # noqa: E402
 
 from servolink.codegen.fmi import export_fmu  # noqa: E402
 
-from .test_fmu_export import (CONTROLLER, FMI_ERROR, HAVE_CC, LOOP, Slave,  # noqa: E402
+from .test_fmu_export import (CONTROLLER, FMI_ERROR, HAVE_CC, LOOP, Slave, unzip_each,  # noqa: E402
                               python_run, same_bits)
 
 pytestmark = pytest.mark.skipif(not HAVE_CC, reason="no C compiler")
@@ -39,13 +38,7 @@ def fmus(folder):
 
 @pytest.fixture(scope="module")
 def unzipped(fmus, tmp_path_factory):
-    out = {}
-    for v, path in fmus.items():
-        target = tmp_path_factory.mktemp(f"variable_step_unzipped{v}")
-        with zipfile.ZipFile(path) as archive:
-            archive.extractall(target)
-        out[v] = str(target)
-    return out
+    return unzip_each(fmus, tmp_path_factory, "variable_step_unzipped")
 
 
 @pytest.fixture(scope="module")
