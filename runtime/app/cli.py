@@ -398,7 +398,7 @@ def build_parser() -> argparse.ArgumentParser:
                           "exist, write a generated one there (mode 0600)")
     run.add_argument("--record", metavar="DIR",
                      help="record the image sources' frames (lossless PNG), their timestamps "
-                          "and the non-image signals to DIR, for --replay (docs/record-replay.md)")
+                          "and the non-image signals to DIR, for --replay (docs/raspberry-pi.md)")
     run.add_argument("--replay", metavar="DIR",
                      help="play a recording back: each recorded source is replaced by a Replay "
                           "block, tick for tick; the run ends with the recording")
