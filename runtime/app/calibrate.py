@@ -43,6 +43,7 @@ import cv2
 import numpy as np
 
 from ..api.errors import GraphError
+from .calibrate_choices import DISTORTION_MODELS, TARGET_HINT
 
 IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm", ".webp")
 MIN_VIEWS = 10  # fewer usable views than this is a warning
@@ -50,10 +51,6 @@ CIRCLES_INCONSISTENT = ("circles grid found with a circle out of place (not midw
                         "its neighbours): view not used")
 EDGE_FRACTION = 0.10  # a corner this close to an edge (fraction of the size) covers it
 OUTLIER_FACTOR = 3.0  # a view's error above this times the median is a warning
-DISTORTION_MODELS = ("none", "radial2", "plumb_bob", "rational")
-TARGET_HINT = ("chessboard:COLSxROWS:SQUARE_M (inner corners), circles:COLSxROWS:SPACING_M"
-               "[:asymmetric], or charuco:COLSxROWS:SQUARE_M:MARKER_M:DICT (squares; DICT "
-               "as DICT_5X5_100); for example chessboard:9x6:0.025")
 
 _SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 100, 1e-4)
 _CALIB_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 200, 1e-12)

@@ -346,22 +346,16 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     return run_command(args)
 
 
-CALIBRATE_DISTORTIONS = ("none", "radial2", "plumb_bob", "rational")
-CALIBRATE_TARGET_HINT = ("chessboard:COLSxROWS:SQUARE_M (inner corners), "
-                         "circles:COLSxROWS:SPACING_M[:asymmetric], or "
-                         "charuco:COLSxROWS:SQUARE_M:MARKER_M:DICT (squares; DICT as "
-                         "DICT_5X5_100); for example chessboard:9x6:0.025")
-
-
 def add_calibrate_parser(sub: Any, func: Any) -> Any:
     """`servolink calibrate`'s options, here so that building the parser does not import
-    runtime/app/calibrate.py (and cv2): the command imports it when it runs.
-    CALIBRATE_TARGET_HINT and CALIBRATE_DISTORTIONS equal calibrate.py's TARGET_HINT and
-    DISTORTION_MODELS (tests/unit/runtime/app/test_calibrate.py checks)."""
+    runtime/app/calibrate.py (and cv2): the command imports it when it runs. The target
+    hint and distortion models come from calibrate_choices.py, which calibrate.py uses."""
+    from .calibrate_choices import DISTORTION_MODELS, TARGET_HINT
+
     p = sub.add_parser("calibrate", help="calibrate a camera or a stereo pair from views of "
                                          "a target (docs/calibration.md)")
     p.add_argument("--target", required=True,
-                   help="the board: " + CALIBRATE_TARGET_HINT)
+                   help="the board: " + TARGET_HINT)
     p.add_argument("--left", metavar="DIR", help="the (left) camera's images")
     p.add_argument("--right", metavar="DIR",
                    help="the right camera's images: a stereo calibration; files pair by "
@@ -372,7 +366,7 @@ def add_calibrate_parser(sub: Any, func: Any) -> Any:
     p.add_argument("--format", choices=["opencv-yaml", "opencv-xml", "ros"],
                    help="the file's format (default: from the name, .xml is opencv-xml); "
                         "ros with --right writes FILE_left.yaml and FILE_right.yaml")
-    p.add_argument("--distortion", default="plumb_bob", choices=list(CALIBRATE_DISTORTIONS),
+    p.add_argument("--distortion", default="plumb_bob", choices=list(DISTORTION_MODELS),
                    help="the lens model fitted: none, radial2 (k1, k2, p1, p2), plumb_bob "
                         "(k1, k2, p1, p2, k3; default), rational (k1..k6, p1, p2)")
     p.add_argument("--refine", default="fixed", choices=["fixed", "joint"],

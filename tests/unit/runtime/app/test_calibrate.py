@@ -282,11 +282,30 @@ def test_the_cli_does_not_import_cv2_until_calibrate_runs():
     assert run.returncode == 0, run.stderr
 
 
-def test_the_cli_copies_of_the_choices_equal_calibrate_s():
+def test_the_cli_offers_the_distortion_models_calibrate_accepts():
+    """The CLI's --distortion choices and --target help are calibrate's own declaration
+    (calibrate_choices.py): every choice the parser takes is one distortion_flags knows,
+    and one it does not know is refused by the parser naming the choices."""
+    import argparse
+    import contextlib
+    import io
+
     from servolink.runtime.app import cli
 
-    assert cli.CALIBRATE_TARGET_HINT == cal.TARGET_HINT
-    assert cli.CALIBRATE_DISTORTIONS == cal.DISTORTION_MODELS
+    parser = cli.build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    calibrate = sub.choices["calibrate"]
+    distortion = next(a for a in calibrate._actions if a.dest == "distortion")
+    assert tuple(distortion.choices) == cal.DISTORTION_MODELS
+    for model in distortion.choices:
+        cal.distortion_flags(model)  # raises on a model calibrate does not know
+    # argparse re-wraps the help: compared word by word
+    assert " ".join(cal.TARGET_HINT.split()) in " ".join(calibrate.format_help().split())
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), pytest.raises(SystemExit):
+        parser.parse_args(["calibrate", "--target", "chessboard:9x6:0.025", "--left", "d",
+                           "-o", "x.yaml", "--distortion", "fisheye"])
+    assert all(m in err.getvalue() for m in cal.DISTORTION_MODELS)
 
 
 def test_a_circles_grid_with_a_circle_out_of_place_is_refused():
