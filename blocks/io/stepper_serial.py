@@ -18,6 +18,18 @@ def _add(old, new):
     return old + new
 
 
+def whole_steps(wanted, max_steps_per_tick=None):
+    """The whole steps a motor makes for `wanted` (this tick's command plus the fraction
+    carried), and the fraction carried on: rounded half up, clipped to
+    +-max_steps_per_tick (the excess dropped, not carried). StepperSerial sends these;
+    StepperPlant (blocks/sim/stepper_plant.py) makes them."""
+    sent = int(math.floor(wanted + 0.5))
+    if max_steps_per_tick is not None:
+        sent = max(-max_steps_per_tick, min(max_steps_per_tick, sent))
+    carry = float(wanted - sent) if abs(wanted - sent) < 1 else 0.0
+    return sent, carry
+
+
 class StepperSerial(SerialBlock):
     """Stepper motors on a serial microcontroller, commanded in signed steps through
     templates: the protocol is configuration, not code.
@@ -112,12 +124,8 @@ class StepperSerial(SerialBlock):
 
     def output(self, steps, aux=None):
         wanted = self._steps(steps) + np.asarray(self._carry)
-        sent = [int(math.floor(w + 0.5)) for w in wanted]
-        if self.max_steps_per_tick is not None:
-            m = self.max_steps_per_tick
-            sent = [max(-m, min(m, s)) for s in sent]
-        carry = [float(w - s) if abs(w - s) < 1 else 0.0 for w, s in zip(wanted, sent)]
-        self._next = sent, carry
+        sent, carry = zip(*(whole_steps(w, self.max_steps_per_tick) for w in wanted))
+        self._next = list(sent), list(carry)
         position = [p + s for p, s in zip(self._position, sent)]
         link_up = self._check_link()
         return (position if self._vector else position[0]), link_up
