@@ -7,10 +7,19 @@ calling its blocks in execution order, and the next layer starts when all of the
 done. Every block still sees exactly the inputs it would see sequentially, so results
 are identical to single-threaded order; only the wall-clock time changes. OpenCV and
 large numpy operations release the GIL, which is where the gain comes from.
+
+Whether a layer gains depends on the frame size, the machine and its load: small frames
+mean many short OpenCV calls, and each one hands the GIL between the threads (a few
+microseconds each), which can cost more than the overlap saves. So each layer measures:
+for its first ticks, and again every `Layer.EVERY` ticks, it runs alternately on the
+threads and one unit after another on this thread, and keeps the faster way (medians of
+`Layer.PROBE` ticks each). The results do not depend on the choice.
 """
 from __future__ import annotations
 
+import statistics
 import threading
+import time
 from collections.abc import Callable, Sequence
 
 from ..build.model import CompiledBlock, Model
@@ -138,3 +147,47 @@ class Runner:
         workers, self.workers = self.workers, []
         for worker in workers:
             worker.close()
+
+
+class Layer:
+    """A parallel layer's unit functions, run on the runner's threads or one after the
+    other on this thread, whichever its last measurement found faster (module doc)."""
+
+    PROBE = 8  # ticks each way per measurement
+    EVERY = 1000  # ticks from one measurement to the next
+
+    def __init__(self, runner: Runner, functions: Sequence[Callable[[int], None]],
+                 clock: Callable[[], float] = time.perf_counter):
+        self.runner = runner
+        self.functions = tuple(functions)
+        self.clock = clock
+        self.parallel = True
+        self.measured: list[tuple[float, float]] = []  # (one thread, threads) medians, s
+        self._calls = 0
+        self._times: tuple[list[float], list[float]] = ([], [])
+
+    def _one_thread(self, k: int) -> None:
+        for fn in self.functions:
+            fn(k)
+
+    def __call__(self, k: int) -> None:
+        phase = self._calls % self.EVERY
+        self._calls += 1
+        if phase >= 2 * self.PROBE:
+            if self.parallel:
+                self.runner.run(self.functions, k)
+            else:
+                self._one_thread(k)
+            return
+        on_threads = phase % 2 == 1
+        t0 = self.clock()
+        if on_threads:
+            self.runner.run(self.functions, k)
+        else:
+            self._one_thread(k)
+        self._times[on_threads].append(self.clock() - t0)
+        if phase == 2 * self.PROBE - 1:
+            one, many = (statistics.median(t) for t in self._times)
+            self.measured.append((one, many))
+            self.parallel = many < one
+            self._times = ([], [])

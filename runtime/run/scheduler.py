@@ -56,7 +56,7 @@ class Simulator:
         if not 1 <= self.threads <= 64:
             raise GraphError(f"threads = {self.threads}", hint="a number of threads from 1 to 64")
         self._runner = concurrency.Runner(self.threads) if self.threads > 1 else None
-        self._unit_fns: list[Callable] = []
+        self.layers: list[concurrency.Layer] = []  # each parallel layer and its measurements
         self.clock = Clock(model.base_period)
         self.slots: list[Any] = [sig.initial for sig in model.signals]
         self.next_tick = 0
@@ -107,8 +107,7 @@ class Simulator:
     # -- code generation --------------------------------------------------------------
     def _build(self) -> None:
         model = self.model
-        namespace: dict[str, Any] = {"s": self.slots, "copy": np.array,
-                                     "_par": self._runner.run if self._runner else None}
+        namespace: dict[str, Any] = {"s": self.slots, "copy": np.array}
         self._producer_of_log: dict[CompiledBlock, list[str]] = {}
         for name in self._log:
             producer = model.by_path[model.signals[model.slot_of[name]].producer]
@@ -184,14 +183,12 @@ class Simulator:
             if len(layer) == 1:
                 lines += self._calls(layer[0], "output")
                 continue
-            names = []
-            for unit in layer:
-                name = f"_unit{len(self._unit_fns)}"
-                fn = self._compile(name, self._calls(unit, "output"))
-                self._unit_fns.append(fn)
-                self._namespace[name] = fn
-                names.append(name)
-            lines.append((f"_par(({', '.join(names)},), k)", "(parallel layer)"))
+            name = f"_layer{len(self.layers)}"
+            functions = [self._compile(f"{name}_unit{i}", self._calls(unit, "output"))
+                         for i, unit in enumerate(layer)]
+            self.layers.append(concurrency.Layer(self._runner, functions))
+            self._namespace[name] = self.layers[-1]
+            lines.append((f"{name}(k)", "(parallel layer)"))
         return lines
 
     def _calls(self, members: list[CompiledBlock], phase: str) -> list[tuple[str, str]]:

@@ -279,6 +279,8 @@ def test_threads_give_identical_results(write_graph):
         sim = Simulator(compile_file(path), log=["join.y", "left/s.y"], threads=threads)
         sim.run(steps=200)
         runs[threads] = {n: [float(v) for v in vals] for n, (_, vals) in sim.recorded().items()}
+        # both ways ran (the first 2 x PROBE ticks alternate), whichever was kept after
+        assert all(layer.measured for layer in sim.layers) and bool(sim.layers) == (threads > 1)
     assert runs[1] == runs[3]
     from servolink.runtime.run import concurrency
     model = compile_file(path)
@@ -400,3 +402,45 @@ def test_branch_threads_runner_spreads_units_and_reports_the_first_error():
             runner.run(fns[:2], 1)  # still usable after a failure
         finally:
             runner.close()
+
+
+def test_a_parallel_layer_keeps_the_way_its_measurement_found_faster():
+    """concurrency.Layer against a clock the test moves: the second unit, which runs on
+    the runner's worker thread when the layer runs on threads, advances the clock by what
+    that way 'costs' (1 one after the other, 3 on threads; reversed from tick EVERY on).
+    The probe ticks alternate, one thread first; after 2 x PROBE ticks the faster way is
+    kept until the next measurement, EVERY ticks after the first. Every unit runs exactly
+    once per tick either way."""
+    import threading
+
+    from servolink.runtime.run import concurrency
+
+    now = [0.0]
+    cost = {False: 1.0, True: 3.0}  # on threads? -> seconds
+    ran, ways = [], []
+
+    def unit(k, i):
+        ran.append((i, k))
+        if i == 1:
+            on_threads = threading.current_thread() is not threading.main_thread()
+            ways.append(on_threads)
+            now[0] += cost[on_threads]
+
+    runner = concurrency.Runner(2)
+    layer = concurrency.Layer(runner, [lambda k: unit(k, 0), lambda k: unit(k, 1)],
+                              clock=lambda: now[0])
+    try:
+        for k in range(layer.EVERY + 2 * layer.PROBE + 3):
+            if k == layer.EVERY:
+                cost = {False: 3.0, True: 1.0}
+            layer(k)
+            assert sorted(ran) == [(0, k), (1, k)]
+            ran.clear()
+        probe = 2 * layer.PROBE
+        assert ways[:probe] == [False, True] * layer.PROBE
+        assert not any(ways[probe:layer.EVERY])  # one thread measured faster
+        assert ways[layer.EVERY:layer.EVERY + probe] == [False, True] * layer.PROBE
+        assert all(ways[layer.EVERY + probe:])  # now the threads are
+        assert layer.measured == [(1.0, 3.0), (3.0, 1.0)]
+    finally:
+        runner.close()
