@@ -24,7 +24,8 @@ calibration target, as files in folders or as arrays, with OpenCV doing the work
 - the report: RMS and per-view reprojection errors (the RMS over a view's points of the
   distance between the detected and the reprojected point), the corners' positions for a
   coverage picture, and warnings: fewer than 10 usable views, no corner within 10 % of an
-  image edge, a view whose error is above 3 x the median, files skipped (unreadable, of
+  image edge or within 15 % of an image corner, a view whose error is above 3 x the
+  median, files skipped (unreadable, of
   another size, board not found, a left without a right or the reverse, the board found
   in only one image of a pair), each by file name.
 
@@ -50,6 +51,7 @@ MIN_VIEWS = 10  # fewer usable views than this is a warning
 CIRCLES_INCONSISTENT = ("circles grid found with a circle out of place (not midway between "
                         "its neighbours): view not used")
 EDGE_FRACTION = 0.10  # a corner this close to an edge (fraction of the size) covers it
+CORNER_FRACTION = 0.15  # ... and this close to both edges of an image corner covers that
 OUTLIER_FACTOR = 3.0  # a view's error above this times the median is a warning
 
 _SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 100, 1e-4)
@@ -379,11 +381,22 @@ def _coverage_warnings(points: np.ndarray, size: tuple[int, int], who: str) -> l
     edges = {"left": points[:, 0] < mu, "right": points[:, 0] > W - 1 - mu,
              "top": points[:, 1] < mv, "bottom": points[:, 1] > H - 1 - mv}
     missing = [name for name, near in edges.items() if not near.any()]
-    if not missing:
-        return []
-    return [f"{who}no corner within {EDGE_FRACTION:.0%} of the {', '.join(missing)} "
-            f"edge{'s' if len(missing) > 1 else ''} of the image: the distortion there is "
-            "extrapolated; take views with the board near those edges"]
+    out = []
+    if missing:
+        out.append(f"{who}no corner within {EDGE_FRACTION:.0%} of the {', '.join(missing)} "
+                   f"edge{'s' if len(missing) > 1 else ''} of the image: the distortion "
+                   "there is extrapolated; take views with the board near those edges")
+    # the image corners are where the distortion is largest and least constrained
+    cu, cv = CORNER_FRACTION * (W - 1), CORNER_FRACTION * (H - 1)
+    near_u = {"left": points[:, 0] <= cu, "right": points[:, 0] >= W - 1 - cu}
+    near_v = {"top": points[:, 1] <= cv, "bottom": points[:, 1] >= H - 1 - cv}
+    bare = [f"{v}-{u}" for v in near_v for u in near_u if not (near_u[u] & near_v[v]).any()]
+    if bare:
+        out.append(f"{who}no corner within {CORNER_FRACTION:.0%} of the image's "
+                   f"{', '.join(bare)} corner{'s' if len(bare) > 1 else ''}: the distortion "
+                   "is largest there and would be extrapolated; take views with the board "
+                   "pushed into those corners")
+    return out
 
 
 def _outlier_warnings(errors: list[tuple[str, float]], who: str) -> list[str]:

@@ -5,9 +5,10 @@ inverting the distortion, the pattern box-filtered; the truth is cv2.projectPoin
 board's points), with 2 DN noise and a 0.9 px optical blur. What calibration recovers is
 compared with that camera: the intrinsics in %, and the distortion's effect as the pixel
 displacement each model gives (pixel - its ideal pinhole pixel, with the model's own K) over
-a 41 x 31 grid, inside the region the corners covered (outside it, the polynomial is
-extrapolated: reported, not asserted). Per-view errors are checked against OpenCV's own
-cv2.calibrateCameraExtended on the same corners.
+a 41 x 31 grid over the whole image, image corners included (also printed: inside the
+hull of the detected corners, where the polynomial is fitted rather than extrapolated).
+Per-view errors are checked against OpenCV's own cv2.calibrateCameraExtended on the same
+corners.
 """
 import math
 
@@ -70,32 +71,55 @@ def distortion_effect_error(true, got, points):
     return err, inside
 
 
+FINE_BOARD = board_chessboard(16, 12, 0.012, margin_m=0.003)  # 17 x 13 squares: fits A4
+FINE_TARGET = "chessboard:16x12:0.012"
+
+
 @pytest.mark.slow
-def test_one_camera_recovers_the_rendered_camera(views):
-    model, report = cal.calibrate_camera([(n, left) for n, left, _r in views],
-                                         "chessboard:9x6:0.025")
-    assert len(report.per_view) == len(views) >= 15 and not report.skipped
+@pytest.mark.parametrize("pose_seed", [1, 2, 3, 4])
+def test_one_camera_recovers_the_rendered_camera(pose_seed):
+    """25 views of a 16 x 12 corner board of 12 mm squares (192 corners a view, its outer
+    corners 18-30 px from the paper's edge at 0.3-0.5 m), calibration_poses' nine
+    edge and corner aims first, noise 2 DN, blur 0.9 px; `--distortion radial2` (k1, k2,
+    p1, p2: the truth's own model class, k3 = 0). The distortion's effect within 0.1 px
+    over ALL of the image (a 41 x 31 grid from pixel (0, 0) to (639, 479), the image
+    corners included). Measured, whole image / inside the corners' hull, for pose seeds
+    1-4: radial2 0.030/0.008, 0.046/0.027, 0.012/0.012, 0.059/0.039 px; the same views
+    with plumb_bob (k3 free) 0.209/0.025, 0.059/0.026, 0.012/0.012, 0.086/0.035 px: inside
+    the hull both fit, beyond the last corners k3 extrapolates badly in some view sets.
+    With the 9 x 6 board of 25 mm squares (54 corners a view, further from the edges) 20
+    views gave 0.239 px (plumb_bob) / 0.060 px (radial2), and a random-noise model of the
+    detector's 0.03 px per corner shows the figure falls with the number of corners and
+    their reach into the image corners, not with the views' count alone."""
+    poses = calibration_poses(LEFT, FINE_BOARD, 25, seed=pose_seed, distance=(0.3, 0.5),
+                              margin_px=2)
+    images = [(f"v{i:02d}.png", render_target_view(LEFT, FINE_BOARD, r, t, noise_std=2.0,
+                                                    seed=i, blur_sigma_px=0.9)[0])
+              for i, (r, t) in enumerate(poses)]
+    model, report = cal.calibrate_camera(images, FINE_TARGET, distortion="radial2")
+    assert len(report.per_view) == len(images) >= 15 and not report.skipped
     for key in ("fx", "fy", "cx", "cy"):
         assert getattr(model, key) == pytest.approx(getattr(LEFT, key), rel=0.005), key
+    assert model.dist[4] == 0.0
     err, inside = distortion_effect_error(LEFT, model, report.points)
-    print(f"distortion effect error: {err[inside].max():.3f} px max inside the covered "
-          f"{inside.mean():.0%} of the image, {err.max():.3f} px over all of it")
-    assert err[inside].max() < 0.1
+    print(f"distortion effect error: {err.max():.3f} px over all of the image, "
+          f"{err[inside].max():.3f} px inside the covered {inside.mean():.0%}")
+    assert err.max() < 0.1
     assert report.rms < 0.3
     # the per-view errors and RMS as OpenCV's own calibrateCameraExtended gives them
-    obj = [BOARD.object_points().astype(np.float32)] * len(views)
+    obj = [FINE_BOARD.object_points().astype(np.float32)] * len(images)
     img = []
-    for _n, left, _r in views:
-        gray = cv2.cvtColor(left, cv2.COLOR_BGR2GRAY)
+    for _n, view in images:
+        gray = cv2.cvtColor(view, cv2.COLOR_BGR2GRAY)
         ok, corners = cv2.findChessboardCorners(
-            gray, (9, 6), flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE)
+            gray, (16, 12), flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE)
         assert ok
-        half = cal.subpix_half_window(corners.reshape(-1, 2), 9, 6)
+        half = cal.subpix_half_window(corners.reshape(-1, 2), 16, 12)
         img.append(cv2.cornerSubPix(gray, corners, (half, half), (-1, -1),
                                     (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER,
                                      100, 1e-4)))
     rms, K, D, _r, _t, _si, _se, per_view = cv2.calibrateCameraExtended(
-        obj, img, (640, 480), None, None,
+        obj, img, (640, 480), None, None, flags=cv2.CALIB_FIX_K3,
         criteria=(cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 200, 1e-12))
     assert report.rms == pytest.approx(rms, rel=1e-6)
     np.testing.assert_allclose(model.K(), K, rtol=1e-9)
@@ -117,85 +141,6 @@ def test_stereo_recovers_baseline_and_rotation(views):
     assert report.rms < 0.3
     for key in ("fx", "fy", "cx", "cy"):
         assert getattr(stereo.right, key) == pytest.approx(getattr(RIGHT, key), rel=0.005)
-
-
-def corner_poses(camera, board, distances, tilt_deg, seed=0, margin_px=2.0, steps=31):
-    """Board poses pushed into each of the image's four corner regions: for each corner
-    and distance, the board tilted by tilt_deg about a random axis in its plane (no spin,
-    so its sides run along the image's), its centre aimed over a steps x steps grid of
-    image positions, keeping the pose (whole paper inside the image by margin_px, no
-    folding) whose inner corner comes nearest the image corner."""
-    from servolink.blocks.sim.targets import _monotone, inside, project
-
-    rng = np.random.default_rng([seed, 16])
-    W, H = camera.width, camera.height
-    K = camera.K()
-    x0, x1, y0, y1 = board.extent()
-    centre = np.array([(x0 + x1) / 2, (y0 + y1) / 2, 0.0])
-    paper = board.outline(16)
-    poses = []
-    for corner in ((0, 0), (W - 1, 0), (0, H - 1), (W - 1, H - 1)):
-        for dist in distances:
-            phi = rng.uniform(0, 2 * math.pi)
-            R = cv2.Rodrigues(np.array([math.cos(phi), math.sin(phi), 0.0]) *
-                              math.radians(tilt_deg))[0]
-            rvec = cv2.Rodrigues(R)[0].reshape(3)
-            best = None
-            for a in np.linspace(0, 1, steps):
-                for b in np.linspace(0, 1, steps):
-                    ray = np.array([(a * (W - 1) - K[0, 2]) / K[0, 0],
-                                    (b * (H - 1) - K[1, 2]) / K[1, 1], 1.0])
-                    tvec = ray / np.linalg.norm(ray) * dist - R @ centre
-                    if not inside(camera, project(camera, paper, rvec, tvec), margin_px).all():
-                        continue
-                    if not _monotone(camera, board, rvec, tvec):
-                        continue
-                    gap = np.linalg.norm(project(camera, board.object_points(), rvec, tvec) -
-                                         corner, axis=1).min()
-                    if best is None or gap < best[0]:
-                        best = (gap, tvec)
-            if best is not None:
-                poses.append((rvec, best[1]))
-    return poses
-
-
-@pytest.mark.slow
-def test_distortion_effect_over_the_whole_image():
-    """The distortion's effect over the WHOLE image, image corners included: NOT yet within the
-    issue's 0.1 px. 36 views: 12 from calibration_poses and 24 pushed into the four corner
-    regions (tilts 20, 30, 40 deg, at 0.6 and 0.75 m; the board's white margin 5 mm, so its
-    inner corners come within ~60 px of the image corners: a flat chessboard cannot get
-    nearer, its white margin and outer squares lie between, and the barrel distortion bows
-    its edges). The figure is distortion_effect_error's over a 41 x 31 grid from pixel (0,
-    0) to (639, 479): measured 0.238 px (0.100 inside the corners' hull), against 0.177 px
-    for the 20 views of render_pair_views. It is not extrapolation alone and not the 2 DN
-    noise: a 60-view corner design gave 0.145 px with noise and 0.144 px without, and other
-    corner designs gave 0.059 to 0.24 px; the detected corners' error (0.03 px RMS against
-    the rendered truth, no radial bias) moves the principal point and focal length by
-    0.02-0.09 %, and the distortion field, measured with each model's own K, moves with them
-    by up to ~0.1-0.2 px where the field is steep (the image corners, k1 = -0.2). Asserted:
-    the views reach every corner region, the intrinsics, the RMS, and the whole-image figure
-    under 0.3 px (a guard on today's value)."""
-    board = board_chessboard(9, 6, 0.025, margin_m=0.005)
-    poses = calibration_poses(LEFT, board, 12, seed=2, distance=(0.45, 0.7), margin_px=4)
-    for k, tilt in enumerate((20.0, 30.0, 40.0)):
-        poses += corner_poses(LEFT, board, (0.6, 0.75), tilt, seed=k)
-    assert len(poses) == 36
-    images = [(f"v{i:02d}.png", render_target_view(LEFT, board, r, t, noise_std=2.0, seed=i,
-                                                    blur_sigma_px=0.9)[0])
-              for i, (r, t) in enumerate(poses)]
-    model, report = cal.calibrate_camera(images, "chessboard:9x6:0.025")
-    assert len(report.per_view) == 36 and not report.skipped
-    p = report.points
-    gaps = [float(np.hypot(p[:, 0] - u, p[:, 1] - v).min()) for u in (0, 639) for v in (0, 479)]
-    err, inside = distortion_effect_error(LEFT, model, report.points)
-    print(f"whole image: {err.max():.3f} px max ({err[inside].max():.3f} inside the covered "
-          f"{inside.mean():.0%}); nearest corners to the image corners {np.round(gaps)} px")
-    assert max(gaps) < 70  # the views do reach into every corner region
-    assert err.max() < 0.3  # the issue asks 0.1: not met (see above)
-    for key in ("fx", "fy", "cx", "cy"):
-        assert getattr(model, key) == pytest.approx(getattr(LEFT, key), rel=0.005), key
-    assert report.rms < 0.3
 
 
 def test_targets_parse_and_bad_ones_say_what_is_accepted():
@@ -256,11 +201,27 @@ def test_a_few_views_calibrate_with_warnings():
     model, report = cal.calibrate_camera(images, "chessboard:9x6:0.025", distortion="none")
     assert report.skipped == [("blank.png", "chessboard not found")]
     text = "\n".join(report.warnings)
-    assert "only 4 usable views" in text and "edge" in text
+    assert "only 4 usable views" in text and "edge" in text and "corners" in text
     assert model.dist == (0.0,) * 5
     assert cv2.imread  # the coverage picture is an image of the views' points
     pic = cal.coverage_image(report)
     assert pic.shape == (480, 640, 3) and (pic < 200).any()
+
+
+def test_coverage_warnings_name_the_bare_edges_and_image_corners():
+    """Points made here on a 640 x 480 image: one 5 % inside each image corner covers every
+    edge (10 % bands) and corner (15 % boxes); without the bottom-right one, that corner is
+    named and no edge (the bottom-left and top-right points still reach those edges); with
+    points only in the middle third, all four edges and corners are named."""
+    W, H = 640, 480
+    corners = np.array([[32.0, 24.0], [607.0, 24.0], [32.0, 455.0], [607.0, 455.0]])
+    assert cal._coverage_warnings(corners, (W, H), "") == []
+    (only,) = cal._coverage_warnings(corners[:3], (W, H), "")
+    assert "bottom-right corner:" in only and "top-" not in only and "edge" not in only
+    middle = np.array([[220.0, 170.0], [420.0, 310.0]])
+    edges, image_corners = cal._coverage_warnings(middle, (W, H), "")
+    assert "left, right, top, bottom edges" in edges
+    assert "top-left, top-right, bottom-left, bottom-right corners" in image_corners
 
 
 def test_the_cli_does_not_import_cv2_until_calibrate_runs():
