@@ -15,7 +15,7 @@ class StepperPlant(Block):
     max_steps_per_tick with the excess dropped). A move ends before the next frame, so the
     outputs at tick k are where the motors stand after the moves of the ticks before k
     (steps is not feedthrough: the frame of tick k is taken from there). pan =
-    -position * step_deg, in radians wrapped to [-pi, pi), is anticlockwise positive,
+    -position * step_deg, wrapped to [-180, 180) deg, in radians: anticlockwise positive,
     SyntheticStereo's pan_left / pan_right.
     Sample time: inherited. Feedthrough: none.
 
@@ -38,8 +38,8 @@ class StepperPlant(Block):
         self._carry = [0.0] * self.motors
 
     def output(self, steps):
-        step = math.radians(self.step_deg)
-        pan = [(-p * step + math.pi) % (2 * math.pi) - math.pi for p in self._position]
+        pan = [math.radians((-p * self.step_deg + 180.0) % 360.0 - 180.0)
+               for p in self._position]
         if self.motors == 1:
             return pan[0], self._position[0]
         return pan, list(self._position)
