@@ -11,7 +11,9 @@ description: >
   too; TRACK centres it in both; `locked` once both errors stay within lock_px for
   lock_frames frames. Losing the object in both images holds the angles for lost_frames
   frames (LOST), then searches again. Each PID is held at zero while its camera does
-  not see the object (reset), so nothing winds up while it searches.
+  not see the object (reset), so nothing winds up while it searches. use_pid: 0 replaces
+  the PID by the paper's rule without PID (Fig. 7): one fixed_step_deg a frame toward
+  the object while its error exceeds lock_px.
 inputs: [err_l, seen_l, err_r, seen_r]
 outputs: [cmd_l, cmd_r, locked, mode]
 parameters:
@@ -26,8 +28,10 @@ parameters:
   travel_min_deg: 10.0
   travel_max_deg: 170.0
   lock_px: 3.0
-  lock_frames: 5
-  lost_frames: 20
+  lock_frames: 10           # = the ranging's angle window: its mean holds only locked angles
+  lost_frames: 10
+  use_pid: 1                # 0: the fixed-step rule instead of the PID
+  fixed_step_deg: 0.5       # the fixed-step rule's step a frame
 blocks:
   unseen_l: {type: Logical, params: {operator: NOT}}
   unseen_r: {type: Logical, params: {operator: NOT}}
@@ -43,7 +47,9 @@ blocks:
                    sweep_min: $sweep_min_deg, sweep_max: $sweep_max_deg,
                    sweep_step: $sweep_step_deg, cue_step: $cue_step_deg,
                    max_vergence: $max_vergence_deg, lock_px: $lock_px,
-                   lock_frames: $lock_frames, lost_frames: $lost_frames}
+                   lock_frames: $lock_frames, lost_frames: $lost_frames,
+                   use_pid: $use_pid, fixed_step: $fixed_step_deg, step_l: 0.0,
+                   step_r: 0.0}
       default: SEARCH
       chart:
         SEARCH:
@@ -55,20 +61,24 @@ blocks:
         CUE_L:
           entry: locked = 0; vergence = max(cmd_r - cmd_l, 0)
           during: >-
-            cmd_l = min(max(cmd_l - corr_l, lo), hi);
+            step_l = corr_l if use_pid else fixed_step * sign(err_l) * (abs(err_l) > lock_px);
+            cmd_l = min(max(cmd_l - step_l, lo), hi);
             vergence = vergence + cue_step if vergence < max_vergence else 0;
             cmd_r = min(cmd_l + vergence, hi)
         CUE_R:
           entry: locked = 0; vergence = max(cmd_r - cmd_l, 0)
           during: >-
-            cmd_r = min(max(cmd_r - corr_r, lo), hi);
+            step_r = corr_r if use_pid else fixed_step * sign(err_r) * (abs(err_r) > lock_px);
+            cmd_r = min(max(cmd_r - step_r, lo), hi);
             vergence = vergence + cue_step if vergence < max_vergence else 0;
             cmd_l = max(cmd_r - vergence, lo)
         TRACK:
           entry: still_n = 0
           during: >-
-            cmd_l = min(max(cmd_l - corr_l, lo), hi);
-            cmd_r = min(max(cmd_r - corr_r, lo), hi);
+            step_l = corr_l if use_pid else fixed_step * sign(err_l) * (abs(err_l) > lock_px);
+            cmd_l = min(max(cmd_l - step_l, lo), hi);
+            step_r = corr_r if use_pid else fixed_step * sign(err_r) * (abs(err_r) > lock_px);
+            cmd_r = min(max(cmd_r - step_r, lo), hi);
             still_n = still_n + 1 if abs(err_l) <= lock_px and abs(err_r) <= lock_px else 0;
             locked = still_n >= lock_frames
           exit: locked = 0
