@@ -10,7 +10,11 @@ SyntheticStereo block: the thesis graph's scene (five red balls at the thesis's 
 positions, clutter background, sensor noise 2 DN), each ball moving on a slow small
 sine so that every frame differs. Every side below processes exactly these frames.
 
-Sides (each timed over the whole frame set; medians over --repeats, interleaved):
+Sides (each timed over the whole frame set; medians over --repeats, interleaved). The
+servolink sides are timed in their steady state: before the clock starts, each run plays
+the last frames for the ticks in which its parallel layers measure their ways
+(concurrency.Layer: 3 x PROBE ticks, once per run; a long run measures again every 1000
+ticks), as the compile is left out.
 
 * B   hand-written OpenCV, single-threaded Python, cv2.setNumThreads(1): per camera
       cvtColor BGR2HSV, two cv2.inRange (hue 0-10 and 170-180 with saturation >= 100
@@ -72,6 +76,7 @@ import yaml
 from servolink.runtime.api.block import Block, EndOfRun, Out
 from servolink.runtime.api.params import Param
 from servolink.runtime.api.text import counted
+from servolink.runtime.run.concurrency import Layer
 from servolink.runtime.run.scheduler import Simulator
 from servolink.runtime.build.compiler import compile_file
 from servolink.runtime.api import registry
@@ -253,8 +258,9 @@ LOGGED = ["detect_left/blobs.centroids", "detect_right/blobs.centroids", "locali
 
 
 def servolink_run(frames, resolution, variant: str, log: bool = False):
-    """Compile (untimed) and run the benchmark graph over the frames; returns
-    (seconds of Simulator.run, detections per frame or None)."""
+    """Compile (untimed) and run the benchmark graph over the frames; returns (seconds
+    of the steady-state run, None) or, logged and untimed, (None, detections per
+    frame)."""
     sets = {"resolution": list(resolution)} | player_sets(frames)
     threads = None  # the graph's own threads: 2
     if variant == "A1":
@@ -265,17 +271,30 @@ def servolink_run(frames, resolution, variant: str, log: bool = False):
     model = compile_file(str(GRAPH), sets)
     sim = Simulator(model, threads=threads, log=LOGGED if log else None)
     gc.collect()
-    t0 = time.perf_counter()
-    ticks = sim.run(steps=len(frames) + 1)  # the player ends the run after the last pair
-    elapsed = time.perf_counter() - t0
+    if not log:
+        # the steady state: first the ticks in which each parallel layer measures its
+        # ways (concurrency.Layer), on the last frames, untimed; then every frame once
+        warm = min(len(frames), 3 * Layer.PROBE)
+        FramePlayer.CLIPS[sets["player.clip"]] = frames[-warm:] + frames
+        sim.start()
+        if sim.advance(warm) != warm:
+            raise RuntimeError(f"{variant}: the warm-up ended early")
+        t0 = time.perf_counter()
+        ticks = sim.run(steps=len(frames) + 1)  # the player ends the run after the last pair
+        elapsed = time.perf_counter() - t0
+        FramePlayer.CLIPS[sets["player.clip"]] = frames
+        sim.stop()
+        if ticks != len(frames):
+            raise RuntimeError(f"{variant}: ran {counted(ticks, 'tick')} for "
+                               f"{counted(len(frames), 'frame')}")
+        return elapsed, None
+    ticks = sim.run(steps=len(frames) + 1)
     if ticks != len(frames):
         raise RuntimeError(f"{variant}: ran {counted(ticks, 'tick')} for "
                            f"{counted(len(frames), 'frame')}")
-    if not log:
-        return elapsed, None
     rec = sim.recorded()
     cols = [rec[name][1] for name in LOGGED]
-    return elapsed, list(zip(*cols))
+    return None, list(zip(*cols))
 
 
 def handwritten_run(frames, scene, resolution, cv2_threads: int):

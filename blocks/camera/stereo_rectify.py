@@ -27,6 +27,7 @@ class StereoRectify(Block):
         rectify: {type: StereoRectify, params: {calibration: stereo.yaml}}
     """
 
+    releases_gil = True  # whole-image OpenCV calls
     inputs = (In("left", "image", doc="left image, the calibration's size"),
               In("right", "image", doc="right image, the calibration's size"))
     outputs = (Out("left", "image", initial=None, doc="rectified left image"),

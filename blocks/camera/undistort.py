@@ -34,6 +34,7 @@ class Undistort(Block):
         undistort: {type: Undistort, params: {camera_file: cameras/c920.yaml}}
     """
 
+    releases_gil = True  # whole-image OpenCV calls
     inputs = (In("image", "image", doc="uint8 H x W (x 3) image of the camera"),)
     outputs = (Out("image", "image", initial=None, doc="the undistorted image, same size"),
                Out("camera_matrix", "array", initial=np.eye(3),

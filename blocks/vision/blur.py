@@ -22,6 +22,7 @@ class Blur(Block):
         smooth: {type: Blur, params: {kind: gaussian, ksize: 5, sigma: 1.2}}
     """
 
+    releases_gil = True  # whole-image OpenCV calls
     inputs = (In("image", kind="image", doc="image, H x W or H x W x C"),)
     outputs = (Out("image", kind="image", initial=None,
                    doc="smoothed image, same shape and dtype"),)

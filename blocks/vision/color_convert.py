@@ -36,6 +36,7 @@ class ColorConvert(Block):
         hsv: {type: ColorConvert, params: {conversion: BGR2HSV}}
     """
 
+    releases_gil = True  # whole-image OpenCV calls
     inputs = (In("image", kind="image", doc="colour image (BGR unless the conversion says), "
                                             "H x W x 3 (H x W for GRAY2BGR)"),)
     outputs = (Out("image", kind="image", initial=None,

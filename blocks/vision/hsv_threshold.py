@@ -48,6 +48,7 @@ class HSVThreshold(Block):
         red: {type: HSVThreshold, params: {hue: [[0, 10], [170, 180]], val: [70, 255]}}
     """
 
+    releases_gil = True  # whole-image OpenCV calls
     inputs = (In("image", kind="image", doc="HSV image, uint8 H x W x 3, OpenCV 8-bit scale"),)
     outputs = (Out("mask", kind="image", initial=None, doc="uint8 H x W 0/255 mask"),
                Out("weight", kind="image", initial=None,

@@ -34,6 +34,7 @@ class Morphology(Block):
         clean: {type: Morphology, params: {ops: [close, open], kernel: [3, 3], shape: rect}}
     """
 
+    releases_gil = True  # whole-image OpenCV calls
     inputs = (In("mask", kind="image", doc="uint8 H x W 0/255 mask (any 2-D image works)"),)
     outputs = (Out("mask", kind="image", initial=None,
                    doc="the mask after the ops, same shape and dtype"),)

@@ -24,6 +24,7 @@ class Resize(Block):
         half: {type: Resize, params: {scale: 0.5, interpolation: area}}
     """
 
+    releases_gil = True  # whole-image OpenCV calls
     inputs = (In("image", kind="image", doc="any H x W or H x W x C image"),)
     outputs = (Out("image", kind="image", initial=None, doc="resized image"),)
     width = Param("int", 0, min=0, max=16384, units="px", tunable=True,

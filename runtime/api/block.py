@@ -121,6 +121,9 @@ class Block:
     sample_time: ClassVar[Any] = "inherit"  # default rule: "inherit", "constant" or a period
     states: ClassVar[tuple[str, ...]] = ()  # attributes that hold state across ticks
     abstract: ClassVar[bool] = False
+    # Most of output()'s time is spent in a few calls that release the GIL (OpenCV on a
+    # whole image): worth running beside another branch (runtime/run/concurrency.py).
+    releases_gil: ClassVar[bool] = False
     params: ClassVar[dict[str, Param]] = {}
     type_name: ClassVar[str] = "Block"
 

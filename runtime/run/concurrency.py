@@ -11,9 +11,11 @@ large numpy operations release the GIL, which is where the gain comes from.
 Whether a layer gains depends on the frame size, the machine and its load: small frames
 mean many short OpenCV calls, and each one hands the GIL between the threads (a few
 microseconds each), which can cost more than the overlap saves. So each layer measures:
-for its first ticks, and again every `Layer.EVERY` ticks, it runs alternately on the
-threads and one unit after another on this thread, and keeps the faster way (medians of
-`Layer.PROBE` ticks each). The results do not depend on the choice.
+for its first ticks, and again every `Layer.EVERY` ticks, it runs in turn on the threads,
+one unit after another on this thread, and (where blocks say they release the GIL,
+`Block.releases_gil`) with only each unit's GIL-releasing part on the threads, and keeps
+the fastest way (medians of `Layer.PROBE` ticks each). The results do not depend on the
+choice.
 """
 from __future__ import annotations
 
@@ -69,6 +71,12 @@ def layers(members: list[CompiledBlock], model: Model) -> list[list[list[Compile
     for name, blocks in units.items():  # units appear in execution order of their first block
         result[level[name]].append(blocks)
     return result
+
+
+def split(unit: list[CompiledBlock]) -> tuple[list[CompiledBlock], list[CompiledBlock]]:
+    """A unit's blocks up to its last one that releases the GIL, and the rest."""
+    n = max((i + 1 for i, cb in enumerate(unit) if type(cb.block).releases_gil), default=0)
+    return unit[:n], unit[n:]
 
 
 class _Worker:
@@ -150,44 +158,63 @@ class Runner:
 
 
 class Layer:
-    """A parallel layer's unit functions, run on the runner's threads or one after the
-    other on this thread, whichever its last measurement found faster (module doc)."""
+    """A parallel layer, run each tick in whichever of its ways its last measurement
+    found fastest (module doc). The ways, by name:
+      "one thread":  the units one after another on this thread;
+      "threads":     the units on the runner's threads;
+      "split":       (when `split` is given and differs) each unit's part up to its last
+                     block that releases the GIL on the threads, then the rest of every
+                     unit one after another here: the Python-bound tail of a camera branch
+                     (blob statistics) then does not trade the GIL with the other branch
+                     call by call.
+    """
 
     PROBE = 8  # ticks each way per measurement
     EVERY = 1000  # ticks from one measurement to the next
 
     def __init__(self, runner: Runner, functions: Sequence[Callable[[int], None]],
+                 split: tuple[Sequence[Callable[[int], None]],
+                              Sequence[Callable[[int], None]]] | None = None,
                  clock: Callable[[], float] = time.perf_counter):
-        self.runner = runner
-        self.functions = tuple(functions)
-        self.clock = clock
-        self.parallel = True
-        self.measured: list[tuple[float, float]] = []  # (one thread, threads) medians, s
-        self._calls = 0
-        self._times: tuple[list[float], list[float]] = ([], [])
+        units = tuple(functions)
 
-    def _one_thread(self, k: int) -> None:
-        for fn in self.functions:
-            fn(k)
+        def one_thread(k: int) -> None:
+            for fn in units:
+                fn(k)
+
+        self.ways: dict[str, Callable[[int], None]] = {
+            "one thread": one_thread, "threads": lambda k: runner.run(units, k)}
+        if split is not None:
+            heads, tails = tuple(split[0]), tuple(split[1])
+
+            def heads_then_tails(k: int) -> None:
+                runner.run(heads, k)
+                for fn in tails:
+                    fn(k)
+
+            self.ways["split"] = heads_then_tails
+        self.clock = clock
+        self.way = "threads"
+        self.measured: list[dict[str, float]] = []  # per measurement: way -> median, s
+        self._order = tuple(self.ways.values())
+        self._names = tuple(self.ways)
+        self._run = self.ways[self.way]
+        self._calls = 0
+        self._times: list[list[float]] = [[] for _ in self._order]
 
     def __call__(self, k: int) -> None:
         phase = self._calls % self.EVERY
         self._calls += 1
-        if phase >= 2 * self.PROBE:
-            if self.parallel:
-                self.runner.run(self.functions, k)
-            else:
-                self._one_thread(k)
+        n = len(self._order)
+        if phase >= n * self.PROBE:
+            self._run(k)
             return
-        on_threads = phase % 2 == 1
         t0 = self.clock()
-        if on_threads:
-            self.runner.run(self.functions, k)
-        else:
-            self._one_thread(k)
-        self._times[on_threads].append(self.clock() - t0)
-        if phase == 2 * self.PROBE - 1:
-            one, many = (statistics.median(t) for t in self._times)
-            self.measured.append((one, many))
-            self.parallel = many < one
-            self._times = ([], [])
+        self._order[phase % n](k)
+        self._times[phase % n].append(self.clock() - t0)
+        if phase == n * self.PROBE - 1:
+            medians = {name: statistics.median(t) for name, t in zip(self._names, self._times)}
+            self.measured.append(medians)
+            self.way = min(medians, key=medians.__getitem__)
+            self._run = self.ways[self.way]
+            self._times = [[] for _ in self._order]

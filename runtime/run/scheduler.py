@@ -57,6 +57,7 @@ class Simulator:
             raise GraphError(f"threads = {self.threads}", hint="a number of threads from 1 to 64")
         self._runner = concurrency.Runner(self.threads) if self.threads > 1 else None
         self.layers: list[concurrency.Layer] = []  # each parallel layer and its measurements
+        self._layer_names: dict[tuple, str] = {}
         self.clock = Clock(model.base_period)
         self.slots: list[Any] = [sig.initial for sig in model.signals]
         self.next_tick = 0
@@ -183,13 +184,27 @@ class Simulator:
             if len(layer) == 1:
                 lines += self._calls(layer[0], "output")
                 continue
-            name = f"_layer{len(self.layers)}"
-            functions = [self._compile(f"{name}_unit{i}", self._calls(unit, "output"))
-                         for i, unit in enumerate(layer)]
-            self.layers.append(concurrency.Layer(self._runner, functions))
-            self._namespace[name] = self.layers[-1]
+            # one Layer, and one measurement, for these units in every pattern of hits
+            key = tuple(tuple(cb.path for cb in unit) for unit in layer)
+            name = self._layer_names.get(key)
+            if name is None:
+                name = self._layer_names[key] = f"_layer{len(self.layers)}"
+                self.layers.append(self._layer(name, layer))
+                self._namespace[name] = self.layers[-1]
             lines.append((f"{name}(k)", "(parallel layer)"))
         return lines
+
+    def _layer(self, name: str, layer: list[list[CompiledBlock]]) -> concurrency.Layer:
+        functions = [self._compile(f"{name}_unit{i}", self._calls(unit, "output"))
+                     for i, unit in enumerate(layer)]
+        parts = [concurrency.split(unit) for unit in layer]
+        split = None
+        if any(head for head, _ in parts) and any(tail for _, tail in parts):
+            split = ([self._compile(f"{name}_head{i}", self._calls(head, "output"))
+                      for i, (head, _) in enumerate(parts) if head],
+                     [self._compile(f"{name}_tail{i}", self._calls(tail, "output"))
+                      for i, (_, tail) in enumerate(parts) if tail])
+        return concurrency.Layer(self._runner, functions, split)
 
     def _calls(self, members: list[CompiledBlock], phase: str) -> list[tuple[str, str]]:
         index = {id(cb): i for i, cb in enumerate(self.model.blocks)}

@@ -35,12 +35,27 @@ def test_every_ball_is_found_and_placed_within_one_percent(tmp_path):
 
 
 def test_two_threads_give_the_same_numbers_as_one(tmp_path):
+    """Over the first 3 x PROBE ticks the cameras' parallel layer runs each of its three
+    ways in turn (concurrency.Layer), so every way is compared with one thread here. The
+    split way puts the image blocks (ColorConvert, HSVThreshold, Morphology: releases_gil)
+    on the threads and BlobAnalysis after them."""
+    from servolink.runtime.run import concurrency
+
+    model = compile_file(THESIS, _quiet_sets(tmp_path) | {"resolution": [160, 120]})
+    head, tail = concurrency.split([cb for cb in model.blocks
+                                    if cb.path.startswith("detect_left/")])
+    assert [cb.path for cb in head] == [f"detect_left/{b}" for b in ("hsv", "threshold", "clean")]
+    assert [cb.path for cb in tail] == ["detect_left/blobs"]
     runs = []
     for threads in (1, 2):
-        sim = Simulator(compile_file(THESIS, _quiet_sets(tmp_path)), threads=threads,
-                        log=["localize.xyz", "detect_right/blobs.centroids"])
-        sim.run(steps=5)
+        sim = Simulator(compile_file(THESIS, _quiet_sets(tmp_path) | {"resolution": [160, 120]}),
+                        threads=threads, log=["localize.xyz", "detect_right/blobs.centroids"])
+        sim.run(steps=3 * concurrency.Layer.PROBE + 2)
         runs.append({n: np.array(v) for n, (_, v) in sim.recorded().items()})
+        if threads == 2:
+            ways = [set(m) for layer in sim.layers for m in layer.measured]
+            assert {"one thread", "threads", "split"} in ways  # the cameras' layer
+        sim.stop()
     for name in runs[0]:
         assert np.array_equal(runs[0][name], runs[1][name], equal_nan=True), name
 

@@ -404,43 +404,67 @@ def test_branch_threads_runner_spreads_units_and_reports_the_first_error():
             runner.close()
 
 
-def test_a_parallel_layer_keeps_the_way_its_measurement_found_faster():
-    """concurrency.Layer against a clock the test moves: the second unit, which runs on
-    the runner's worker thread when the layer runs on threads, advances the clock by what
-    that way 'costs' (1 one after the other, 3 on threads; reversed from tick EVERY on).
-    The probe ticks alternate, one thread first; after 2 x PROBE ticks the faster way is
-    kept until the next measurement, EVERY ticks after the first. Every unit runs exactly
-    once per tick either way."""
+def test_a_parallel_layer_keeps_the_way_its_measurement_found_fastest():
+    """concurrency.Layer against a clock the test moves. Two units, each a head and a
+    tail; the second unit's head says, by the thread it runs on, whether heads run on the
+    runner's worker, and its tail whether tails do; the last thing run in a tick advances
+    the clock by what that way 'costs' (table below; from tick EVERY on, another table).
+    The probe ticks take the ways in turn (one thread, threads, split); after 3 x PROBE
+    ticks the cheapest is kept until the next measurement, EVERY ticks after the first.
+    Every head and tail runs exactly once per tick, in unit order within each thread, and
+    in the split way no tail starts before both heads are done."""
     import threading
 
     from servolink.runtime.run import concurrency
 
     now = [0.0]
-    cost = {False: 1.0, True: 3.0}  # on threads? -> seconds
-    ran, ways = [], []
+    cost = {"one thread": 2.0, "threads": 3.0, "split": 1.0}
+    ran, seen = [], []
 
-    def unit(k, i):
-        ran.append((i, k))
+    def worker() -> bool:
+        return threading.current_thread() is not threading.main_thread()
+
+    def head(k, i):
+        ran.append(("head", i, k))
         if i == 1:
-            on_threads = threading.current_thread() is not threading.main_thread()
-            ways.append(on_threads)
-            now[0] += cost[on_threads]
+            seen.append(worker())
+
+    def tail(k, i):
+        ran.append(("tail", i, k))
+        if i == 1:
+            heads_on_worker = seen[-1]
+            way = "one thread" if not heads_on_worker else "threads" if worker() else "split"
+            seen.append(way)
+            now[0] += cost[way]
+
+    def whole(i):
+        return lambda k: (head(k, i), tail(k, i))
 
     runner = concurrency.Runner(2)
-    layer = concurrency.Layer(runner, [lambda k: unit(k, 0), lambda k: unit(k, 1)],
+    layer = concurrency.Layer(runner, [whole(0), whole(1)],
+                              ([lambda k: head(k, 0), lambda k: head(k, 1)],
+                               [lambda k: tail(k, 0), lambda k: tail(k, 1)]),
                               clock=lambda: now[0])
+    ways = []
     try:
-        for k in range(layer.EVERY + 2 * layer.PROBE + 3):
+        for k in range(layer.EVERY + 3 * layer.PROBE + 3):
             if k == layer.EVERY:
-                cost = {False: 3.0, True: 1.0}
+                cost = {"one thread": 2.0, "threads": 1.0, "split": 3.0}
             layer(k)
-            assert sorted(ran) == [(0, k), (1, k)]
+            assert sorted(ran) == sorted((part, i, k) for part in ("head", "tail")
+                                         for i in (0, 1))
+            if seen[-1] == "split":
+                assert [p for p, _i, _k in ran[-2:]] == ["tail", "tail"]
             ran.clear()
-        probe = 2 * layer.PROBE
-        assert ways[:probe] == [False, True] * layer.PROBE
-        assert not any(ways[probe:layer.EVERY])  # one thread measured faster
-        assert ways[layer.EVERY:layer.EVERY + probe] == [False, True] * layer.PROBE
-        assert all(ways[layer.EVERY + probe:])  # now the threads are
-        assert layer.measured == [(1.0, 3.0), (3.0, 1.0)]
+            ways.append(seen[-1])
+        probe = 3 * layer.PROBE
+        assert ways[:probe] == ["one thread", "threads", "split"] * layer.PROBE
+        assert set(ways[probe:layer.EVERY]) == {"split"}
+        assert ways[layer.EVERY:layer.EVERY + probe] == ["one thread", "threads", "split"] \
+            * layer.PROBE
+        assert set(ways[layer.EVERY + probe:]) == {"threads"}
+        assert layer.measured == [{"one thread": 2.0, "threads": 3.0, "split": 1.0},
+                                  {"one thread": 2.0, "threads": 1.0, "split": 3.0}]
     finally:
         runner.close()
+
