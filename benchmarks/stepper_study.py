@@ -9,13 +9,17 @@ Each placement runs until both cameras have been centred for `--settle` frames; 
 readings are the last frame's: AE from the counted steps alone (the paper's "deviation
 of the cameras from the centre") and from steps and pixels (P1/P = D1/D added).
 
-The bound: a centred camera points within half a step (0.45 deg) of the object, so each
-inner angle from the steps alone is within +-0.45 deg of the true one (D1 = 90 deg +
-atan2(y - BC/2, x), D2 = 90 deg - atan2(y + BC/2, x)). AE over that box of angle
-errors, computed by intersecting the two lines of sight (numpy, not the paper's chain
-of sines), gives [lower, upper] around the true distance; the steps-alone reading must
-lie inside at every tested distance. min_distance_m is lowered to 0.1 m for the study
-so that the 0.2 m reading is not refused by the validity limit it is measured at.
+The bound: a camera is centred when the angle from pixels, P1/P * D, is within half a
+step (0.45 deg). That linear reading of u = cx - f tan(angle) has the slope
+(D/2) / tan(D/2) = 0.907 at the centre, so the true angle is then within
+atan(tan(D/2) * 0.45 deg / (D/2)) = 0.496 deg (60 deg view): each inner angle from the
+steps alone is within that of the true one (D1 = 90 deg + atan2(y - BC/2, x), D2 = 90
+deg - atan2(y + BC/2, x)). AE over that box of angle errors, computed by intersecting
+the two lines of sight (numpy, not the paper's chain of sines), gives [lower, upper]
+around the true distance; the steps-alone reading must lie inside at every tested
+distance. BC, the step and the view are read from the graph's parameters.
+min_distance_m is lowered to 0.1 m for the study so that the 0.2 m reading is not
+refused by the validity limit it is measured at.
 
     python benchmarks/stepper_study.py --out /tmp/stepper_study [--distances 0.2,0.5,...]
 
@@ -35,13 +39,19 @@ import os
 import sys
 
 import numpy as np
+import yaml
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 GRAPH = os.path.join(REPO, "graphs", "stepper_ranging.yaml")
 DISTANCES = (0.2, 0.3, 0.4, 0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.0)
 OFF_AXIS_M = 0.02
-BASELINE_M = 0.2
-HALF_STEP_DEG = 0.45
+with open(GRAPH) as _f:
+    _RIG = yaml.safe_load(_f)["parameters"]
+BASELINE_M = float(_RIG["baseline_m"])
+_HALF_VIEW = math.radians(_RIG["hfov_deg"]) / 2
+# the true angle off the axis at which P1/P * D reads half a step
+CENTRED_DEG = math.degrees(math.atan(math.tan(_HALF_VIEW) * math.radians(
+    _RIG["step_deg"] / 2) / _HALF_VIEW))
 SIGNALS = ("distance.y", "distance_steps.y", "true_distance.y", "locked.y")
 
 
@@ -61,8 +71,8 @@ def crossing_distance(d1_deg, d2_deg, baseline=BASELINE_M):
     return float(np.linalg.norm(b + s * np.array([math.sin(d1), -math.cos(d1)])))
 
 
-def bound(x, y, half_step_deg=HALF_STEP_DEG, grid=9):
-    """[lower, upper] of AE with each inner angle anywhere within +-half a step."""
+def bound(x, y, half_step_deg=CENTRED_DEG, grid=9):
+    """[lower, upper] of AE with each inner angle anywhere within +-half_step_deg."""
     d1, d2 = inner_angles(x, y)
     errs = np.linspace(-half_step_deg, half_step_deg, grid)
     values = [crossing_distance(d1 + e1, d2 + e2) for e1, e2 in itertools.product(errs, errs)]

@@ -1,9 +1,9 @@
 """graphs/stepper_ranging.yaml (issue 15, seed 002): the simulated rig ranges the ball,
 loses it when it jumps out of view and finds it again; the steps-alone readings lie
-within the half-step bound (benchmarks/stepper_study.py's, from intersecting the lines
-of sight); the board profile passes `servolink check` without devices and drives a fake
-board over a pseudo-terminal with the exact bytes of the paper's protocol; the study
-writes its CSV and PNG."""
+within the bound that centring to half a step leaves (benchmarks/stepper_study.py's,
+from intersecting the lines of sight); the board profile passes `servolink check`
+without devices and drives a fake board over a pseudo-terminal with the exact bytes of
+the paper's protocol; the study writes its CSV and PNG."""
 from __future__ import annotations
 
 import csv
@@ -145,12 +145,14 @@ def test_the_study_writes_its_csv_and_png_and_its_readings_lie_in_the_bound(
 
 
 def test_the_bound_widens_with_distance_as_the_step_implies(study):
-    # symmetric case, A on the midline at distance z: D1 = D2 = atan(z / 0.1) and
-    # AE = 0.1 tan(D). One angle 0.45 deg smaller and the other exact moves A along the
-    # other line of sight; the whole box's extremes are both angles smaller (farther)
-    # and both larger (nearer): AE = 0.1 tan(D +- 0.45 deg).
+    # Centred: P1/P * D = tan(a) * 30 / tan(30 deg) within half a step, 0.45 deg, so the
+    # true angle a is within atan(tan(30 deg) * 0.45 / 30) = atan(0.57735 * 0.015) =
+    # atan(0.0086603) = 0.49618 deg. Symmetric case, A on the midline at distance z:
+    # D1 = D2 = D = atan(z / 0.1) and AE = 0.1 tan(D); the box's extremes are both
+    # angles smaller (nearer) and both larger (farther): AE = 0.1 tan(D -+ 0.49618 deg).
+    assert study.CENTRED_DEG == pytest.approx(0.49618, abs=1e-5)
     for z in (0.2, 1.0, 2.0):
         d = math.degrees(math.atan2(z, 0.1))
         lo, hi = study.bound(z, 0.0)
-        assert lo == pytest.approx(0.1 * math.tan(math.radians(d - 0.45)), rel=1e-9)
-        assert hi == pytest.approx(0.1 * math.tan(math.radians(d + 0.45)), rel=1e-9)
+        assert lo == pytest.approx(0.1 * math.tan(math.radians(d - 0.49618)), rel=1e-4)
+        assert hi == pytest.approx(0.1 * math.tan(math.radians(d + 0.49618)), rel=1e-4)
