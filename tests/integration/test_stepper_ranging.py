@@ -14,6 +14,7 @@ import os
 import numpy as np
 import pytest
 
+from servolink.runtime.api.errors import GraphError
 from servolink.runtime.app.cli import main
 from servolink.runtime.build.compiler import compile_file
 from servolink.runtime.run.scheduler import Simulator
@@ -156,3 +157,12 @@ def test_the_bound_widens_with_distance_as_the_step_implies(study):
         lo, hi = study.bound(z, 0.0)
         assert lo == pytest.approx(0.1 * math.tan(math.radians(d - 0.49618)), rel=1e-4)
         assert hi == pytest.approx(0.1 * math.tan(math.radians(d + 0.49618)), rel=1e-4)
+
+
+def test_a_bad_value_names_the_block_the_parameter_and_what_is_accepted():
+    with pytest.raises(GraphError, match=r"motors.*step_deg.*accepted: a number in \(0, 90\]"):
+        compile_file(GRAPH, {"motors.step_deg": 0})
+    # a subsystem's workspace value: the error is at the line of the block using it
+    with pytest.raises(GraphError, match=r"stepper_eye.yaml:\d+: eye_left/match: "
+                                         r"parameter 'threshold'.*accepted"):
+        compile_file(GRAPH, {"eye_left.threshold": 2})
