@@ -126,23 +126,28 @@ CHART_LABEL = "servolink chart+LUT+Fcn loop"
 # --------------------------------------------------------------------------- model
 
 
-def load_params(path: Path = MODEL_PATH) -> dict:
-    """Read the loop's parameters from the servolink YAML model."""
+def _model_blocks(path: Path, expected: dict[str, str]) -> tuple[dict, dict]:
+    """The YAML model and its blocks' params, after checking its block types are the
+    ones the plain-Python reference assumes."""
     import yaml
 
     doc = yaml.safe_load(path.read_text())
-    blocks = {name: b.get("params", {}) for name, b in doc["blocks"].items()}
     types = {name: b["type"] for name, b in doc["blocks"].items()}
-    expected = {
+    if types != expected:
+        raise SystemExit(f"{path}: expected blocks {expected}, found {types}")
+    return doc, {name: b.get("params", {}) for name, b in doc["blocks"].items()}
+
+
+def load_params(path: Path = MODEL_PATH) -> dict:
+    """Read the loop's parameters from the servolink YAML model."""
+    doc, blocks = _model_blocks(path, {
         "setpoint": "Constant",
         "error": "Sum",
         "pid": "DiscretePID",
         "saturation": "Saturation",
         "plant": "DiscreteTransferFunction",
         "sensor": "Gain",
-    }
-    if types != expected:
-        raise SystemExit(f"{path}: expected blocks {expected}, found {types}")
+    })
     num = [float(c) for c in blocks["plant"]["num"]]
     den = [float(c) for c in blocks["plant"]["den"]]
     if len(num) != 1 or len(den) != 2:
@@ -188,21 +193,14 @@ def reference_outputs(p: dict, steps: int, filtered: bool) -> list[float]:
 def load_chart_params(path: Path = CHART_MODEL_PATH) -> dict:
     """Read the chart loop's numbers from its YAML model (the equations are written out in
     chart_reference; the types and the expression are checked to be the ones it assumes)."""
-    import yaml
-
-    doc = yaml.safe_load(path.read_text())
-    blocks = {name: b.get("params", {}) for name, b in doc["blocks"].items()}
-    types = {name: b["type"] for name, b in doc["blocks"].items()}
-    expected = {
+    doc, blocks = _model_blocks(path, {
         "setpoint": "Constant",
         "error": "Sum",
         "supervisor": "StateChart",
         "law": "Fcn",
         "actuator": "Lookup1D",
         "plant": "DiscreteTransferFunction",
-    }
-    if types != expected:
-        raise SystemExit(f"{path}: expected blocks {expected}, found {types}")
+    })
     law = blocks["law"]
     if law["expression"] != "min(max(kp * e + (boost if m else -boost), -lim), lim)":
         raise SystemExit(f"{path}: chart_reference assumes law's expression as shipped")
