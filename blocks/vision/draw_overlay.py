@@ -45,6 +45,13 @@ def fit_label(text: str, origin: tuple[int, int], shape: tuple[int, ...], scale:
     if origin[0] - pad >= 0 and origin[0] + w + pad <= width - 1 and \
             origin[1] - h - pad >= 0 and origin[1] + base + pad <= height - 1:
         return origin, scale
+    return fit_label_by_ink(text, origin, shape, scale, thickness)
+
+
+def fit_label_by_ink(text: str, origin: tuple[int, int], shape: tuple[int, ...],
+                     scale: float, thickness: int) -> tuple[tuple[int, int], float]:
+    """fit_label from the measured ink alone, without its padded-box shortcut."""
+    height, width = shape[:2]
     box = ink_box(text, scale, thickness)
     for _ in range(8):
         if box is None:

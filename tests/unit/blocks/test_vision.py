@@ -682,34 +682,14 @@ def test_crowded_boxes_and_weights_match_a_plain_reference(seed):
                    for eu, ev, ea in got)
 
 
-def _fit_label_by_ink(text, origin, shape, scale, thickness):
-    """fit_label as it was before its padded-box shortcut: always from the measured ink."""
-    from servolink.blocks.vision.draw_overlay import ink_box
-    height, width = shape[:2]
-    box = ink_box(text, scale, thickness)
-    for _ in range(8):
-        if box is None:
-            return origin, scale
-        ink_w, ink_h = box[2] - box[0] + 1, box[3] - box[1] + 1
-        if ink_w <= width and ink_h <= height:
-            break
-        smaller = scale * min(width / ink_w, height / ink_h, 0.99)
-        box, scale = ink_box(text, smaller, thickness), smaller
-    if box is None:
-        return origin, scale
-    left, top, right, bottom = box
-    return (max(min(origin[0], width - 1 - right), -left),
-            max(min(origin[1], height - 1 - bottom), -top)), scale
-
-
 def test_fit_label_shortcut_equals_the_measured_ink_everywhere():
     """Labels all over a frame, inside, at and beyond every edge, with hooks (j) and tall
     letters: the padded-box shortcut gives the same origin and scale as the ink."""
-    from servolink.blocks.vision.draw_overlay import fit_label
+    from servolink.blocks.vision.draw_overlay import fit_label, fit_label_by_ink
     rng = np.random.default_rng(3)
     for text in ("X 0.71 Y 0.30 Z 0.15 m", "jjj", "|Hj|", "Z -4.6 cm"):
         for scale, thickness in ((0.4, 1), (1.0, 2), (2.5, 3)):
             for _ in range(150):
                 origin = (int(rng.integers(-40, 360)), int(rng.integers(-40, 280)))
                 assert fit_label(text, origin, (240, 320, 3), scale, thickness) == \
-                    _fit_label_by_ink(text, origin, (240, 320, 3), scale, thickness)
+                    fit_label_by_ink(text, origin, (240, 320, 3), scale, thickness)
