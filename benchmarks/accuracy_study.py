@@ -105,6 +105,7 @@ class Placement:
     disparity_px: float = math.nan
     sets: dict = field(default_factory=dict)    # extra --set overrides (ablations)
     extra: dict = field(default_factory=dict)
+    graph: str = THESIS                         # or a variant of it with the same blocks
 
 
 def focal_px(resolution: str) -> float:
@@ -145,7 +146,7 @@ def configs(resolutions) -> list[Config]:
 
 
 def make_placements(config: Config, n: int, frames: int, seed: int,
-                    sets: dict | None = None) -> list[Placement]:
+                    sets: dict | None = None, graph: str = THESIS) -> list[Placement]:
     """n jittered placements of one configuration, reproducible from `seed`. The rig seed
     (clutter and noise) and the jitter depend on the placement index only, so every
     configuration sees the same n backgrounds."""
@@ -155,7 +156,7 @@ def make_placements(config: Config, n: int, frames: int, seed: int,
         jitter = rng.uniform(-JITTER_M, JITTER_M, size=3)
         true = tuple(float(p + j) for p, j in zip(config.position_m, jitter))
         out.append(Placement(config, i, seed * 100003 + i, true, frames,
-                             sets=dict(sets or {})))
+                             sets=dict(sets or {}), graph=graph))
     return out
 
 
@@ -208,7 +209,7 @@ def run_placement(placement: Placement, threads: int = 1) -> Placement:
     notices = io.StringIO()  # the sinks' "wrote ..." lines; warnings are passed on
     with tempfile.TemporaryDirectory(prefix="servolink-study-") as scratch, \
             contextlib.redirect_stderr(notices):
-        model = compile_file(THESIS, sets_for(placement, scratch))
+        model = compile_file(placement.graph, sets_for(placement, scratch))
         sim = Simulator(model, threads=threads,
                         log=["localize.xyz", "localize.disparity", "rig.truth"])
         sim.run(steps=placement.frames)
@@ -490,10 +491,12 @@ def write_plots(out: str, figures: dict[str, list[dict]]) -> list[str]:
 def run_study(out: str, placements: int = 30, frames: int = 3,
               baseline_placements: int | None = None, resolutions=tuple(RESOLUTIONS),
               jobs: int = 1, seed: int = 1, plots: bool = True, progress=None,
-              experiments=None, sets: dict | None = None) -> dict:
+              experiments=None, sets: dict | None = None, graph: str = THESIS) -> dict:
     """Run the study, write the CSVs (and plots) to `out`; `sets`: extra parameter
-    overrides for every run (e.g. {"rig.background": "plain"}); returns {"figures": {name: rows},
-    "targets": [...], "placements": [...], "plots": [...], "plot_note": str or None}."""
+    overrides for every run (e.g. {"rig.background": "plain"}); `graph`: the thesis graph
+    or a variant with the same block names (calibration_study's rectified one); returns
+    {"figures": {name: rows}, "targets": [...], "placements": [...], "plots": [...],
+    "plot_note": str or None}."""
     os.makedirs(out, exist_ok=True)
     if baseline_placements is None:
         baseline_placements = max(1, placements // 3)
@@ -502,7 +505,7 @@ def run_study(out: str, placements: int = 30, frames: int = 3,
         if experiments is not None and c.experiment not in experiments:
             continue
         n = baseline_placements if c.experiment == "baseline" else placements
-        todo += make_placements(c, n, frames, seed, sets)
+        todo += make_placements(c, n, frames, seed, sets, graph)
     done = run_all(todo, jobs, progress)
     table = summarize(done)
     figures = figure_rows(table)

@@ -5,7 +5,7 @@ mounting angle. This study builds that imperfect rig in SyntheticStereo (the rig
 focal length 3 % longer, a 1 degree mounting yaw, its principal point 2 px lower) and
 runs the thesis model (graphs/red_object_localization.yaml, through
 benchmarks/accuracy_study.py's depth sweep: one red ball, X = 15 ... 233 cm, Y = 1 cm,
-Z = 1.9 cm, jittered placements, clutter and noise) three ways:
+Z = 1.9 cm, jittered placements, clutter and noise) five ways:
 
   ideal         the parallel rig of today's accuracy study (no imperfection)
   uncalibrated  the imperfect rig, DisparityLocalization with baseline + field of view as
@@ -21,7 +21,13 @@ Z = 1.9 cm, jittered placements, clutter and noise) three ways:
                 (plumb_bob, refine joint: calibrateCamera, then stereoCalibrate refining
                 the intrinsics), the model scaled back to the rig's resolution -- or, when
                 that module is not importable, by cv2.calibrateCamera +
-                cv2.stereoCalibrate on the same corners directly (the output says which)
+                cv2.stereoCalibrate on the same corners directly (the output says which);
+                the blobs' centroids are undistorted and rectified (the images are not)
+  calibrated_rectified  the same file, but the IMAGES rectified: the thesis graph with
+                StereoRectify (blocks/camera/stereo_rectify.py, alpha 0, bilinear, maps
+                computed once) between the rig and the detectors, and DisparityLocalization
+                with the file and `rectified_input: true` (rectified_graph writes that
+                graph next to the results): both views resampled into one parallel camera
   true_file     the imperfect rig, DisparityLocalization with the rig's true StereoModel
                 (SyntheticStereo.stereo_model()) as the file: what is left without any
                 calibration error (the control: calibrated minus true_file is the
@@ -34,8 +40,9 @@ Z = 1.9 cm, jittered placements, clutter and noise) three ways:
 Writes calibration_study.csv (one row per variant, resolution and depth: mean / std / max
 depth error in % of the true X, mean |y|, |z| error in mm, found %), calibration.csv
 (the calibration's recovered values against the rig's truth), the stereo file(s)
-stereo_<res>.yaml, and calibration_study.png (depth error against depth, the three
-variants; with matplotlib when it is importable, otherwise drawn with OpenCV by plot_cv2).
+stereo_<res>.yaml, rectified_<res>.yaml (calibrated_rectified's graph), and
+calibration_study.png (depth error against depth, the variants; with matplotlib when
+it is importable, otherwise drawn with OpenCV by plot_cv2).
 """
 from __future__ import annotations
 
@@ -59,7 +66,7 @@ VERTICAL_OFFSET_PX = 2.0
 UNCALIBRATED_TOL_PX = 6.0
 RIG_SETS = {"rig.focal_ratio_right": FOCAL_RATIO, "rig.yaw_deg": YAW_DEG,
             "rig.vertical_offset_px": VERTICAL_OFFSET_PX}
-VARIANTS = ("ideal", "uncalibrated", "calibrated", "true_file")
+VARIANTS = ("ideal", "uncalibrated", "calibrated", "calibrated_rectified", "true_file")
 BOARD = (9, 6, 0.025)
 COLUMNS = ("variant", "resolution", "x_cm", "placements", "found_pct", "err_x_pct_mean",
            "err_x_pct_std", "err_x_pct_max", "err_x_mm_mean", "err_y_mm_mean",
@@ -116,6 +123,38 @@ def scaled_pair(stereo, width, height):
     from servolink.runtime.api.camera_model import StereoModel
     return StereoModel(stereo.left.scaled(width, height), stereo.right.scaled(width, height),
                        stereo.R, stereo.T)
+
+
+def rectified_graph(path, calibration):
+    """Write the thesis graph with StereoRectify on the rig's images to `path`: the rig's
+    left and right go through `rectify` (the calibration file, alpha 0) to the detectors
+    and the overlay, and DisparityLocalization takes the same file with rectified_input.
+    Derived from accuracy_study's THESIS graph (the same blocks and names, so its --set
+    overrides apply), subsystem paths made absolute for the new folder."""
+    import yaml
+
+    with open(acc.THESIS) as fh:
+        graph = yaml.safe_load(fh)
+    here = os.path.dirname(acc.THESIS)
+    for spec in graph["blocks"].values():
+        if "subsystem" in spec:
+            spec["subsystem"] = os.path.join(here, spec["subsystem"])
+    calibration = os.path.abspath(calibration)
+    graph["blocks"]["rectify"] = {"type": "StereoRectify",
+                                  "params": {"calibration": calibration}}
+    graph["blocks"]["localize"]["params"] |= {"calibration": calibration,
+                                              "rectified_input": True}
+    links = []
+    for link in graph["links"]:
+        for side in ("left", "right"):
+            if link.startswith(f"rig.{side} ->"):
+                links.append(f"rig.{side} -> rectify.{side}")
+                link = link.replace(f"rig.{side} ->", f"rectify.{side} ->", 1)
+        links.append(link)
+    graph["links"] = links
+    with open(path, "w") as fh:
+        yaml.safe_dump(graph, fh, sort_keys=False)
+    return path
 
 
 def calibrate(views, size):
@@ -204,12 +243,15 @@ def run(out, placements=30, frames=3, views=80, resolutions=("320x240",), jobs=1
         sets = {"ideal": {},
                 "uncalibrated": RIG_SETS | {"localize.epipolar_tol_px": UNCALIBRATED_TOL_PX},
                 "calibrated": RIG_SETS | {"localize.calibration": os.path.abspath(path)},
+                "calibrated_rectified": RIG_SETS,
                 "true_file": RIG_SETS | {"localize.calibration": os.path.abspath(true_path)}}
+        graphs = {"calibrated_rectified": rectified_graph(
+            os.path.join(out, f"rectified_{res}.yaml"), path)}
         for variant in VARIANTS:
             result = acc.run_study(os.path.join(out, f"{variant}_{res}"), placements, frames,
                                    resolutions=(res,), jobs=jobs, seed=seed, plots=False,
                                    progress=progress, experiments={"depth"},
-                                   sets=sets[variant])
+                                   sets=sets[variant], graph=graphs.get(variant, acc.THESIS))
             for r in result["figures"]["fig4_6_depth"]:
                 rows.append({"variant": variant, "resolution": res, "x_cm": r["x_cm"],
                              "placements": r["placements"], "found_pct": r["found_pct"],
@@ -242,7 +284,7 @@ def _plot(out, rows, resolutions):
     fig, axes = plt.subplots(1, len(resolutions), figsize=(6 * len(resolutions), 4.2),
                              squeeze=False)
     for ax, res in zip(axes[0], resolutions):
-        for variant, style in zip(VARIANTS, ("k--o", "r-s", "b-^", "g:v")):
+        for variant, style in zip(VARIANTS, ("k--o", "r-s", "b-^", "m-D", "g:v")):
             sel = [r for r in rows if r["variant"] == variant and r["resolution"] == res]
             ax.errorbar([r["x_cm"] for r in sel], [r["err_x_pct_mean"] for r in sel],
                         yerr=[r["err_x_pct_std"] for r in sel], fmt=style, capsize=3,
@@ -275,6 +317,7 @@ class _LogAxes:
 
 
 _CV_STYLE = {"ideal": (0, 0, 0), "uncalibrated": (40, 40, 210), "calibrated": (200, 90, 20),
+             "calibrated_rectified": (160, 40, 160),
              "true_file": (60, 160, 60)}
 
 

@@ -1,9 +1,12 @@
-"""benchmarks/calibration_study.py: its PNG drawn with OpenCV alone (no matplotlib)."""
+"""benchmarks/calibration_study.py: its PNG drawn with OpenCV alone (no matplotlib), its
+rectified-images graph, and (slow) the quick study against what benchmarks/README.md's
+calibration_study section concludes."""
 import importlib.util
 import os
 import sys
 
 import cv2
+import pytest
 import numpy as np
 from tests.paths import REPO
 
@@ -22,7 +25,7 @@ def load():
 def test_plot_cv2_draws_one_line_per_variant_where_the_log_axes_put_the_points(tmp_path):
     cs = load()
     rows = []
-    for v, scale in zip(cs.VARIANTS, (1.0, 50.0, 1.2, 1.1)):
+    for v, scale in zip(cs.VARIANTS, (1.0, 50.0, 1.2, 1.4, 1.1)):
         for x in (15.0, 30.0, 45.0, 75.0, 100.0, 150.0, 233.0):
             rows.append({"variant": v, "resolution": "320x240", "x_cm": x,
                          "err_x_pct_mean": scale * 0.001 * x, "err_x_pct_std": 0.0})
@@ -40,3 +43,69 @@ def test_plot_cv2_draws_one_line_per_variant_where_the_log_axes_put_the_points(t
     assert v == round(420 - (np.log10(0.1) + 2) / 4 * 380)
     patch = img[v - 2:v + 3, u - 2:u + 3].astype(int)
     assert (np.abs(patch - np.array(cs._CV_STYLE["ideal"])).sum(axis=2) < 60).any()
+
+
+def test_the_rectified_graph_feeds_stereo_rectify_s_images_to_the_detectors(tmp_path):
+    """calibrated_rectified's graph (rectified_graph, from the thesis graph) with the
+    imperfect rig's TRUE stereo file: StereoRectify sits between the rig and both
+    detectors, DisparityLocalization reads the same file with rectified_input, and one
+    placement at 45 cm (2 frames) is located within 1 % of the rig's truth (the study
+    measured 0.48 % at most over 30 placements; the rig's imperfections left uncorrected
+    put it 16 % off at 45 cm: the uncalibrated column)."""
+    from servolink.runtime.build.compiler import compile_file
+    from servolink.runtime.run.scheduler import Simulator
+
+    cs = load()
+    acc = cs.acc
+    truth = tmp_path / "truth.yaml"
+    cs.imperfect_rig("320x240").stereo_model().write(str(truth))
+    graph = cs.rectified_graph(str(tmp_path / "rectified.yaml"), str(truth))
+    config = acc.Config("depth", "320x240", acc.BASELINE_M, (0.45, acc.HELD_Y_M, acc.HELD_Z_M))
+    placement = acc.make_placements(config, 1, 2, seed=1, sets=cs.RIG_SETS, graph=graph)[0]
+    model = compile_file(graph, acc.sets_for(placement, str(tmp_path)))
+    entries = model.by_path
+    assert type(entries["rectify"].block).__name__ == "StereoRectify"
+    for side in ("left", "right"):  # each detector reads the rectified image, not the rig's
+        assert tuple(entries[f"detect_{side}/hsv"].in_slots) == (model.slot_of[f"rectify.{side}"],)
+        assert entries["rectify"].in_slots[side == "right"] == model.slot_of[f"rig.{side}"]
+    localize = entries["localize"].block
+    assert localize.rectified_input and os.path.samefile(localize.calibration, truth)
+    sim = Simulator(model, log=["localize.xyz", "rig.truth"])
+    sim.run(steps=placement.frames)
+    rec = sim.recorded()
+    found, est, _d = acc.estimate(rec["localize.xyz"][1], [[0.0]] * placement.frames,
+                                  rec["rig.truth"][1])
+    assert found == placement.frames
+    true_x = placement.true_m[0]
+    assert abs(est[0] - true_x) / true_x < 0.01, (est, placement.true_m)
+
+
+@pytest.mark.slow
+def test_the_quick_study_s_calibrated_path_is_the_true_file_s():
+    """The study at --quick's size (5 placements x 2 frames a depth, 80 calibration views):
+    what benchmarks/README.md's calibration_study section concludes. The calibration
+    recovers the baseline within 0.05 % and the rotation within 0.05 deg; calibrated
+    (centroids rectified) equals the true file within 0.01 % points of mean depth error
+    at every depth (the full run: within 0.002); uncalibrated is more than 3 % off at
+    15 cm and found nowhere from 75 cm; every calibrated variant finds the ball in every
+    frame; and rectifying the images costs: summed over the depths, calibrated_rectified's
+    mean error is above calibrated's (full run: 1.41 against 1.22 % summed)."""
+    import tempfile
+
+    cs = load()
+    with tempfile.TemporaryDirectory(prefix="calibration-study-") as out:
+        rows, cal_rows, _ = cs.run(out, placements=5, frames=2, views=80, jobs=1,
+                                   plots=False)
+    (cal,) = cal_rows
+    assert abs(cal["baseline_err_pct"]) < 0.05 and cal["rotation_err_deg"] < 0.05
+    by = {}
+    for r in rows:
+        by.setdefault(r["variant"], {})[r["x_cm"]] = r
+    for x, r in by["calibrated"].items():
+        assert abs(r["err_x_pct_mean"] - by["true_file"][x]["err_x_pct_mean"]) < 0.01, x
+        for v in ("calibrated", "calibrated_rectified", "true_file"):
+            assert by[v][x]["found_pct"] == 100.0, (v, x)
+    assert by["uncalibrated"][15.0]["err_x_pct_mean"] > 3.0
+    assert all(by["uncalibrated"][x]["found_pct"] == 0.0 for x in (75.0, 100.0, 150.0, 233.0))
+    total = {v: sum(r["err_x_pct_mean"] for r in by[v].values()) for v in by}
+    assert total["calibrated_rectified"] > total["calibrated"], total
