@@ -14,7 +14,7 @@ description: >
   moves to 0.9 m, leaves the view at 5 s (the cameras search), and comes back at 0.5 m.
 rate: 0.05                  # 20 frames/s, the paper's test rate
 parameters:
-  Lc_m: 0.2                 # camera distance L_c used for ranging (calibrated)
+  Lc_m: 0.199855            # camera distance L_c used for ranging (calibrated)
   calibrate: 0              # 1: also run the self-calibration of L_c
   step_deg: 0.5
   radius_m: 0.03
