@@ -209,6 +209,8 @@ def json_schema() -> dict:
         "outputs": {"type": "array", "items": {"type": "string"}},
         "auto_rate_transition": {"type": "boolean"},
         "threads": {"type": "integer", "minimum": 1, "maximum": 64},
+        "layout": {"type": "object", "description": "block positions kept by servolink edit "
+                   "(name: [x, y]); the compiler ignores them"},
     }
     assert set(top) == set(TOP_KEYS)
     defs: dict[str, Any] = {}

@@ -357,9 +357,7 @@ class _Flattener:
             return
         out_kind = _port(self.blocks[src[1]].block.output_ports(), src[2]).kind
         in_kind = _port(self.blocks[dst[1]].block.input_ports(), dst[2]).kind
-        if "any" in (out_kind, in_kind) or out_kind == in_kind:
-            return
-        if (out_kind == "image") != (in_kind == "image"):
+        if not kinds_connect(out_kind, in_kind):
             raise GraphError(f"'{link.source}' carries {out_kind} signals but "
                              f"'{link.destination}' takes {in_kind}", file=link.where.file,
                              line=link.where.line, hint="connect an image output to an image "
@@ -457,6 +455,12 @@ def _folder_hint(folder: str, including: str, inside: list[str]) -> str:
     names = [os.path.join(written, f) for f in inside[:12]]
     return "a subsystem is one graph file; the graph files in it: " + ", ".join(names) + \
         (", ..." if len(inside) > 12 else "")
+
+
+def kinds_connect(out_kind: str, in_kind: str) -> bool:
+    """Whether an output of one port kind may feed an input of another (the editor offers
+    only these links): anything but an image to or from a non-image port."""
+    return "any" in (out_kind, in_kind) or (out_kind == "image") == (in_kind == "image")
 
 
 def _port(ports: tuple, name: str) -> Any:

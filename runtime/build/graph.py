@@ -16,7 +16,8 @@ from .yamldoc import Map, Seq
 
 FORMAT_VERSION = 1
 TOP_KEYS = ("servolink", "name", "description", "rate", "parameters", "blocks", "links",
-            "inputs", "outputs", "auto_rate_transition", "threads")
+            "inputs", "outputs", "auto_rate_transition", "threads",
+            "layout")  # layout: block positions the graph editor keeps; the compiler ignores it
 BLOCK_KEYS = ("type", "subsystem", "params", "rate", "description", "enable", "trigger")
 NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 ENDPOINT = re.compile(r"\s*([A-Za-z_][A-Za-z0-9_]*)(?:\.([A-Za-z_][A-Za-z0-9_]*))?\s*\Z")
