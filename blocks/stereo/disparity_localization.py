@@ -89,9 +89,9 @@ class DisparityLocalization(Block):
         In("right_areas", "vector", optional=True, doc="right blob areas (N,), px"),
     )
     outputs = (
-        Out("xyz", "array", initial=np.zeros((0, 3)),
+        Out("xyz", "array", initial=np.zeros((0, 3)), units="m",
             doc="(K, 3) [x, y, z] in the rig frame, m; NaN rows where invalid"),
-        Out("disparity", "vector", initial=np.zeros(0),
+        Out("disparity", "vector", initial=np.zeros(0), units="px",
             doc="(K,) u_l - u_r, px; NaN where no right blob is paired"),
         Out("count", "scalar", dtype="int", doc="number of valid rows"),
         Out("valid", "vector", initial=np.zeros(0, bool), doc="(K,) true where triangulated"),

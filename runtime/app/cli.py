@@ -53,9 +53,13 @@ def cmd_run(args: argparse.Namespace) -> int:
         model, recording = compile_file(args.graph, overrides, args.target), None
     signals: list[str] = []
     if args.log:
-        if not args.log.endswith((".npz", ".csv")):
+        if not args.log.endswith((".npz", ".csv", ".mcap")):
             raise GraphError(f"--log {args.log}: unknown file kind",
-                             hint="a file ending in .npz (any signals) or .csv (scalars)")
+                             hint="a file ending in .npz (any signals), .csv (scalars) or "
+                                  ".mcap (Foxglove; images too, given in --signals)")
+        if args.log.endswith(".mcap"):
+            from ..run.mcap_log import require_mcap
+            require_mcap()
         signals = [s.strip() for s in args.signals.split(",") if s.strip()] if args.signals \
             else default_signals(model)
     elif args.signals:
@@ -91,7 +95,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             recorded = sim.recorded()
             if stats is not None:
                 recorded.update(stats.recorded(sim.clock.time_of))
-            write_log(args.log, recorded)
+            from ..run.mcap_log import signal_descriptions
+            write_log(args.log, recorded, signal_descriptions(model))
             print(f"logged {counted(len(recorded), 'signal')} to {args.log}", file=sys.stderr)
     end = sim.clock.time_of(max(ran - 1, 0))
     print(f"{model.name}: ran {counted(ran, 'tick')} of {seconds(model.base_period)} s "
@@ -436,7 +441,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--duration", type=float,
                      help="simulated seconds to run (end time included; default 10, with --tune "
                           "or --mode realtime until stopped)")
-    run.add_argument("--log", help="record signals to FILE.npz or FILE.csv")
+    run.add_argument("--log", help="record signals to FILE.npz, FILE.csv or FILE.mcap "
+                                   "(Foxglove: numeric signals with units, images as JPEG)")
     run.add_argument("--signals", help="comma-separated signals to log (default: every "
                                        "non-image signal)")
     run.add_argument("--threads", type=int, help="run independent subsystems of a rate "

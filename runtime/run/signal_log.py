@@ -1,4 +1,5 @@
-"""Recorded signals to files: .npz (any numeric signal) or .csv (long format).
+"""Recorded signals to files: .npz (any numeric signal), .csv (long format) or .mcap
+(Foxglove's format, images too: mcap_log.py).
 
 Each signal keeps its own time vector, because signals run at different rates:
 in .npz the values are under the signal's name ('pid.u') and the times under
@@ -68,7 +69,18 @@ def _atomic_write(path: str, write: Any, suffix: str) -> None:
                 pass
 
 
-def write_log(path: str, recorded: dict[str, tuple[np.ndarray, list[Any]]]) -> None:
+def write_log(path: str, recorded: dict[str, tuple[np.ndarray, list[Any]]],
+              signals: dict[str, dict[str, str]] | None = None) -> None:
+    """`signals`: each name's kind and units (mcap_log.signal_descriptions), for .mcap."""
+    if path.endswith(".mcap"):
+        from .mcap_log import write_mcap
+
+        def write_mcap_file(temp: str) -> None:
+            with open(temp, "wb") as handle:
+                write_mcap(handle, recorded, signals)
+
+        _atomic_write(path, write_mcap_file, ".mcap")
+        return
     if path.endswith(".npz"):
         arrays: dict[str, np.ndarray] = {}
         for name, (times, values) in recorded.items():
