@@ -13,7 +13,7 @@ outputs: [err_px, seen]
 parameters:
   cx_px: 159.5              # image centre column, (W - 1) / 2
   hue: [[40, 80]]           # green, OpenCV hue scale (0-180)
-  sat: [130, 255]
+  sat: [90, 255]            # the greenish background (sat 112) passes: suppression removes it
   val: [50, 255]
   tolerance_dn: 30          # background suppression
   min_area_px: 12

@@ -249,3 +249,54 @@ def test_study_writes_csv_and_png_and_errors_lie_within_the_step_bound(tmp_path)
     assert result["calibration"][-1]["lc_m"] == pytest.approx(LC, rel=0.01)
     assert all(math.isfinite(r["pid_s"]) and math.isfinite(r["fixed_step_s"])
                for r in result["recentre"])
+
+
+DETECTION = os.path.join(REPO, "graphs", "subsystems", "vergence_detection.yaml")
+
+
+def detect(write_graph, subsystem, flicker_amplitude, tolerance_dn=30.0):
+    """The left camera's detection of the ball 0.8 m ahead on the midline of the
+    simulated rig (its greenish background, 100 Hz flicker with banding): the last of 4
+    frames' blob areas and smoothed error."""
+    graph = write_graph(f"""
+        servolink: 1
+        rate: 0.05
+        blocks:
+          rig:
+            type: SyntheticStereo
+            params: {{resolution: [320, 240], baseline_m: 0.2, hfov_deg: 60,
+                      background_color: [70, 125, 80],
+                      flicker: {{amplitude: {flicker_amplitude}, frequency_hz: 100}},
+                      objects: [{{color: green, radius_m: 0.03, position_m: [0.8, 0.0, 0.0]}}]}}
+          det: {{subsystem: {subsystem}, params: {{tolerance_dn: {tolerance_dn}}}}}
+        links:
+          - rig.left -> det.image
+        """)
+    sim = Simulator(compile_file(graph), log=["det/blobs.areas", "det/smooth.y"])
+    sim.run(steps=4)
+    rec = sim.recorded()
+    return list(rec["det/blobs.areas"][1][-1]), rec["det/smooth.y"][1][-1]
+
+
+def test_detection_needs_its_flicker_filter_and_background_suppression(write_graph,
+                                                                        tmp_path):
+    # The left camera at y = +0.1 m sees the ball at u - cx = f 0.1 / 0.8 x 0.64 / (0.64 -
+    # 0.03^2) = 34.69 px; its silhouette covers pi (f 0.03 / 0.8)^2 ~ 170 px.
+    expect = 277.128 * 0.1 / 0.8 * 0.64 / (0.64 - 0.0009)
+    areas, err = detect(write_graph, DETECTION, 0.3)
+    assert err == pytest.approx(expect, abs=0.1) and areas == [pytest.approx(170, rel=0.05)]
+    # Without suppression the greenish background passes the HSV band: one blob of the
+    # whole frame, above the contour size limit, so nothing is found.
+    areas, _err = detect(write_graph, DETECTION, 0.3, tolerance_dn=0.0)
+    assert areas == []
+    # Without the flicker filter the bright bands are farther than the tolerance from the
+    # median colour, survive the suppression and win as the largest blob.
+    text = open(DETECTION).read()
+    unfiltered = tmp_path / "no_flicker_filter.yaml"
+    unfiltered.write_text(text.replace("  deflicker: {type: FlickerFilter}\n", "")
+                          .replace("  - image -> deflicker.image\n  - deflicker.image ->",
+                                   "  - image ->"))
+    areas, err = detect(write_graph, str(unfiltered), 0.3)
+    assert areas[0] > 1000 and abs(err - expect) > 20
+    areas, err = detect(write_graph, str(unfiltered), 0.0)  # no flicker: not needed
+    assert err == pytest.approx(expect, abs=0.1)
