@@ -164,10 +164,19 @@ class TickStats:
                     self.overruns[i] += 1
 
     def fps(self) -> float:
-        """Ticks per second over the last ticks (0 when none ran in the last 2 s)."""
+        """Ticks per second over the last ticks (0 when none ran in the last 2 s), counted
+        from the last pause: a gap of more than four typical intervals (a pause, a step)
+        ends the window, so the rate right after a resume is the run's, not an average
+        that still spans the pause."""
         with self._lock:
             stamps = list(self._stamps)
         if len(stamps) < 2 or time.monotonic() - stamps[-1] > 2.0:
+            return 0.0
+        gaps = np.diff(stamps)
+        breaks = np.nonzero(gaps > 4.0 * float(np.median(gaps)) + 0.05)[0]
+        if breaks.size:
+            stamps = stamps[breaks[-1] + 1:]
+        if len(stamps) < 2:
             return 0.0
         return (len(stamps) - 1) / max(stamps[-1] - stamps[0], 1e-9)
 

@@ -18,6 +18,7 @@ from aiohttp import web
 from ..api.errors import GraphError, suggest
 from ..run.pacing import PAUSED, STOPPED, Runner, TickStats
 from ..api.sampletime import CONSTANT
+from ..run.mcap_log import signal_descriptions
 from ..run.scheduler import Simulator
 from .monitor import Monitor
 from .names import Names
@@ -130,8 +131,10 @@ class Api:
         rates = [{"period": float(t.period * model.base_period),
                   "offset": float(t.offset * model.base_period),
                   "name": model.rate_of_task(t)} for t in model.tasks]
+        described = signal_descriptions(model)
         signals = [{"name": s.name, "kind": s.kind,
-                    "rate": "constant" if s.rate == CONSTANT else str(s.rate)}
+                    "rate": "constant" if s.rate == CONSTANT else str(s.rate),
+                    "units": described[s.name]["units"]}
                    for s in self.names.signals.values()]
         return {"name": model.name, "file": model.file,
                 "base_period": float(model.base_period), "version": version, "tick": tick,
@@ -294,9 +297,13 @@ class Api:
     # -- save ---------------------------------------------------------------------
     async def post_save(self, request: web.Request) -> web.Response:
         body = await read_body(request, empty={})
-        if not isinstance(body, dict) or set(body) - {"params_file"}:
-            raise ApiError(400, "the body must be {} (or {\"params_file\": path})",
-                           hint="POST /api/save with {}")
+        if not isinstance(body, dict) or set(body) - {"params_file", "preview"}:
+            raise ApiError(400, "the body must be {} (or {\"preview\": true})",
+                           hint="POST /api/save with {}; {\"preview\": true} gives the diff "
+                                "and writes nothing")
+        preview = body.get("preview", False)
+        if not isinstance(preview, bool):
+            raise ApiError(422, "'preview' must be true or false", name="preview")
         if "params_file" in body:
             raise ApiError(403, "the server writes only the graph file",
                            name="params_file",
@@ -306,7 +313,7 @@ class Api:
         _, values = await self._in_pool(self._read_values, found)
 
         def save() -> Any:
-            return save_tuned(self.model, self.model.file, values)
+            return save_tuned(self.model, self.model.file, values, write=not preview)
 
         try:
             result = await self._in_pool(save)

@@ -29,6 +29,7 @@ file is kept as FILE.bak and the new one replaces it atomically.
 """
 from __future__ import annotations
 
+import difflib
 import os
 import shutil
 import tempfile
@@ -347,12 +348,14 @@ def _read(path: str) -> str:
 
 
 def save_tuned(model, graph_file: str | None = None,
-               values: dict[str, Any] | None = None) -> dict[str, Any]:
+               values: dict[str, Any] | None = None, write: bool = True) -> dict[str, Any]:
     """Write tuned values into `graph_file` (default: the model's file).
 
     `values` maps full names to values (default: every tunable value of `model`). Returns
     {"file", "backup", "changed"}; `backup` is None when nothing changed (nothing is
-    written then). Raises GraphError, writing nothing, when a value cannot be saved.
+    written then). With write=False the new text is made and checked the same way but not
+    written, and the result has a "diff" too (a unified diff of the file's text: the
+    page shows it before Save). Raises GraphError, writing nothing, when a value cannot be saved.
     """
     graph_file = os.path.abspath(graph_file or model.file)
     if values is None:
@@ -377,7 +380,8 @@ def save_tuned(model, graph_file: str | None = None,
                      if not same(expected.value(n), trial.value(n))}
     changed = [n for n in values if n in ws_changes or n in block_changes]
     if not changed:
-        return {"file": graph_file, "backup": None, "changed": []}
+        return {"file": graph_file, "backup": None, "changed": [],
+                **({} if write else {"diff": ""})}
 
     text = _read(graph_file)
     editor = _Editor(text, yamldoc.shown_path(graph_file))
@@ -386,6 +390,10 @@ def save_tuned(model, graph_file: str | None = None,
                     else _current(base, name))
         _plan(editor, base, name, old, values[name])
     new_text, _ = editor.result()
+    shown = yamldoc.shown_path(graph_file)
+    diff = "".join(difflib.unified_diff(text.splitlines(keepends=True),
+                                        new_text.splitlines(keepends=True),
+                                        fromfile=shown, tofile=shown + " (tuned)"))
 
     folder = os.path.dirname(graph_file)
     handle, temp = tempfile.mkstemp(prefix="." + os.path.basename(graph_file) + ".",
@@ -406,6 +414,8 @@ def save_tuned(model, graph_file: str | None = None,
         if _read(graph_file) != text:
             raise GraphError("the file changed on disk while saving", file=editor.file,
                              hint="nothing was written; save again")
+        if not write:
+            return {"file": graph_file, "backup": None, "changed": changed, "diff": diff}
         backup = graph_file + ".bak"
         shutil.copy2(graph_file, backup)
         shutil.copymode(graph_file, temp)
