@@ -3,8 +3,9 @@ bound that the 0.9 degree step implies (issue 15, seed 002; docs/stepper-ranging
 
 Runs graphs/stepper_ranging.yaml (the synthetic rig on stepper plants, ObjectMatcher,
 the search chart, TriangleRanging) with the ball first in front of the left camera for
-the preview (its first frame stores the reference), then at the test distance on the
-midline, slightly off it (y = 2 cm: not the symmetric case only) and at camera height.
+the preview (its first frame stores the reference), then at each test distance x and
+each lateral offset y (default -10, 2 and 15 cm: in front of the right camera, near the
+midline, to the left; the search finds what starts out of view), at camera height.
 Each placement runs until both cameras have been centred for `--settle` frames; its
 readings are the last frame's: AE from the counted steps alone (the paper's "deviation
 of the cameras from the centre") and from steps and pixels (P1/P = D1/D added).
@@ -22,6 +23,7 @@ min_distance_m is lowered to 0.1 m for the study so that the 0.2 m reading is no
 refused by the validity limit it is measured at.
 
     python benchmarks/stepper_study.py --out /tmp/stepper_study [--distances 0.2,0.5,...]
+                                       [--offsets=-0.1,0.02,0.15] [--settle 5]
 
 Writes distance.csv (one row per placement) and distance.png (measured against actual
 with the bound; the errors with the bound) to --out; prints the table and exits 1 when
@@ -44,7 +46,7 @@ import yaml
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 GRAPH = os.path.join(REPO, "graphs", "stepper_ranging.yaml")
 DISTANCES = (0.2, 0.3, 0.4, 0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.0)
-OFF_AXIS_M = 0.02
+OFFSETS_M = (-0.1, 0.02, 0.15)
 with open(GRAPH) as _f:
     _RIG = yaml.safe_load(_f)["parameters"]
 BASELINE_M = float(_RIG["baseline_m"])
@@ -79,13 +81,13 @@ def bound(x, y, half_step_deg=CENTRED_DEG, grid=9):
     return min(values), max(values)
 
 
-def placement(distance, settle=5, max_frames=120, seed=0):
-    """Run the graph with the ball at (distance, OFF_AXIS_M, 0): the last frame's
-    (steps alone, steps and pixels, true) distances, or None when it never locks."""
+def placement(x, y, settle=5, max_frames=120, seed=0):
+    """Run the graph with the ball at (x, y, 0): the last frame's (steps alone, steps
+    and pixels, true) distances and the frames it took, or None when it never locks."""
     from servolink.runtime.build.compiler import compile_file
     from servolink.runtime.run.scheduler import Simulator
 
-    preview, target = [0.5, 0.1, 0.0], [distance, OFF_AXIS_M, 0.0]
+    preview, target = [0.5, 0.1, 0.0], [x, y, 0.0]
     ball = {"color": "red", "radius_m": 0.03, "trajectory": {
         "waypoints": [[0.0, *preview], [0.05, *preview], [0.06, *target]]}}
     model = compile_file(GRAPH, {"rig.objects": [ball], "min_distance_m": 0.1,
@@ -110,22 +112,28 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", default="/tmp/stepper_study", help="output folder")
     parser.add_argument("--distances", default=",".join(map(str, DISTANCES)),
-                        help="comma-separated distances from E, m")
+                        help="comma-separated distances x ahead of E, m")
+    parser.add_argument("--offsets", default=",".join(map(str, OFFSETS_M)),
+                        help="comma-separated lateral offsets y, m (positive: left)")
+    parser.add_argument("--settle", type=int, default=5,
+                        help="frames both cameras stay centred before the reading")
     args = parser.parse_args(argv)
     os.makedirs(args.out, exist_ok=True)
     rows, failed = [], 0
-    for seed, d in enumerate(float(v) for v in args.distances.split(",")):
-        got = placement(d, seed=seed)
-        true = math.hypot(d, OFF_AXIS_M)
-        lo, hi = bound(d, OFF_AXIS_M)
+    places = itertools.product((float(v) for v in args.distances.split(",")),
+                               [float(v) for v in args.offsets.split(",")])
+    for seed, (x, y) in enumerate(places):
+        got = placement(x, y, settle=args.settle, seed=seed)
+        true = math.hypot(x, y)
+        lo, hi = bound(x, y)
         if got is None:
             failed += 1
-            print(f"{d:.2f} m: never locked")
+            print(f"x = {x:.2f} m, y = {y:.2f} m: never locked")
             continue
         steps, pixels, rig_true, frames = got
         inside = lo <= steps <= hi
         failed += not inside
-        rows.append({"distance_m": d, "true_m": true, "rig_true_m": rig_true,
+        rows.append({"x_m": x, "y_m": y, "true_m": true, "rig_true_m": rig_true,
                      "steps_m": steps, "steps_error_m": steps - true,
                      "steps_pixels_m": pixels, "steps_pixels_error_m": pixels - true,
                      "bound_lower_m": lo, "bound_upper_m": hi,
@@ -133,16 +141,16 @@ def main(argv=None):
                      "within_bound": inside, "frames": frames})
     path = os.path.join(args.out, "distance.csv")
     with open(path, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]) if rows else ["distance_m"])
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]) if rows else ["x_m"])
         writer.writeheader()
         writer.writerows(rows)
-    print(f"{'true m':>7} {'steps m':>8} {'err mm':>7} {'bound mm':>17} "
-          f"{'steps+px m':>10} {'err mm':>7}  within")
+    print(f"{'x m':>5} {'y m':>6} {'true m':>7} {'steps m':>8} {'err mm':>7} "
+          f"{'bound mm':>17} {'steps+px m':>10} {'err mm':>7}  within")
     for r in rows:
-        print(f"{r['true_m']:7.3f} {r['steps_m']:8.4f} {1e3 * r['steps_error_m']:7.1f} "
-              f"[{1e3 * r['bound_lower_error_m']:7.1f}, {1e3 * r['bound_upper_error_m']:6.1f}]"
-              f" {r['steps_pixels_m']:10.4f} {1e3 * r['steps_pixels_error_m']:7.1f}  "
-              f"{r['within_bound']}")
+        print(f"{r['x_m']:5.2f} {r['y_m']:6.2f} {r['true_m']:7.3f} {r['steps_m']:8.4f} "
+              f"{1e3 * r['steps_error_m']:7.1f} [{1e3 * r['bound_lower_error_m']:7.1f}, "
+              f"{1e3 * r['bound_upper_error_m']:6.1f}] {r['steps_pixels_m']:10.4f} "
+              f"{1e3 * r['steps_pixels_error_m']:7.1f}  {r['within_bound']}")
     plot(rows, os.path.join(args.out, "distance.png"))
     print(f"wrote {path} and distance.png")
     return 1 if failed else 0
@@ -153,25 +161,28 @@ def plot(rows, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    true = np.array([r["true_m"] for r in rows])
+    def column(name, scale=1.0):
+        return np.array([r[name] for r in rows]) * scale
+
+    true = column("true_m")
     fig, (ax, ax_err) = plt.subplots(1, 2, figsize=(11, 4.5))
-    ax.fill_between(true, [r["bound_lower_m"] for r in rows],
-                    [r["bound_upper_m"] for r in rows], color="0.85",
-                    label="bound from the 0.9 deg step")
-    ax.plot(true, true, "k:", lw=1, label="actual")
-    ax.plot(true, [r["steps_m"] for r in rows], "o", label="steps alone")
-    ax.plot(true, [r["steps_pixels_m"] for r in rows], "x", label="steps and pixels")
+    ax.errorbar(true, true, yerr=[true - column("bound_lower_m"),
+                                  column("bound_upper_m") - true],
+                fmt="none", ecolor="0.6", capsize=3, label="bound from the 0.9 deg step")
+    ax.plot([0, true.max()], [0, true.max()], "k:", lw=1, label="actual")
+    ax.plot(true, column("steps_m"), "o", mfc="none", label="steps alone")
+    ax.plot(true, column("steps_pixels_m"), "x", label="steps and pixels")
     ax.set(xlabel="actual distance AE (m)", ylabel="measured distance (m)",
            title="Stepper ranging: measured against actual")
     ax.legend()
-    ax_err.fill_between(true, [1e3 * r["bound_lower_error_m"] for r in rows],
-                        [1e3 * r["bound_upper_error_m"] for r in rows], color="0.85",
-                        label="bound")
+    ax_err.errorbar(true, np.zeros_like(true), yerr=[-column("bound_lower_error_m", 1e3),
+                                                     column("bound_upper_error_m", 1e3)],
+                    fmt="none", ecolor="0.6", capsize=3, label="bound")
     ax_err.axhline(0.0, color="k", lw=0.5)
-    ax_err.plot(true, [1e3 * r["steps_error_m"] for r in rows], "o", label="steps alone")
-    ax_err.plot(true, [1e3 * r["steps_pixels_error_m"] for r in rows], "x",
-                label="steps and pixels")
-    ax_err.set(xlabel="actual distance AE (m)", ylabel="error (mm)", title="Error")
+    ax_err.plot(true, column("steps_error_m", 1e3), "o", mfc="none", label="steps alone")
+    ax_err.plot(true, column("steps_pixels_error_m", 1e3), "x", label="steps and pixels")
+    ax_err.set(xlabel="actual distance AE (m)", ylabel="error (mm)",
+               title="Error (every placement)")
     ax_err.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=120)

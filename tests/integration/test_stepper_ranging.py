@@ -57,7 +57,8 @@ def test_the_graph_ranges_loses_and_finds_the_ball_again(study, capsys):
         x, y, _ = rec["rig.truth"][k][0]
         lo, hi = study.bound(x, y)
         assert lo <= rec["distance_steps.y"][k] <= hi, t[k]
-        # from steps and pixels: the centroid's error only (measured: 1.4 % at 2 m)
+        # from steps and pixels: the linear P1/P * D's under-reading of the residual and
+        # the centroid's error (the study: at most 1.2 %, at 2 m)
         assert rec["distance.y"][k] == pytest.approx(math.hypot(x, y), rel=0.03), t[k]
     assert all(math.isnan(d) for d in np.array(rec["distance.y"])[~locked])
     capsys.readouterr()
@@ -134,11 +135,14 @@ def test_the_board_profile_drives_the_papers_board_with_its_bytes(tmp_path):
 
 def test_the_study_writes_its_csv_and_png_and_its_readings_lie_in_the_bound(
         study, tmp_path, capsys):
-    assert study.main(["--out", str(tmp_path), "--distances", "0.2,1.0,2.0"]) == 0
+    assert study.main(["--out", str(tmp_path), "--distances", "0.2,2.0",
+                       "--offsets=-0.1,0.15"]) == 0
     with open(tmp_path / "distance.csv") as f:
         rows = list(csv.DictReader(f))
-    assert [float(r["distance_m"]) for r in rows] == [0.2, 1.0, 2.0]
+    assert [(float(r["x_m"]), float(r["y_m"])) for r in rows] == [
+        (0.2, -0.1), (0.2, 0.15), (2.0, -0.1), (2.0, 0.15)]
     for r in rows:
+        assert float(r["rig_true_m"]) == pytest.approx(float(r["true_m"]), abs=1e-9)
         assert float(r["bound_lower_m"]) <= float(r["steps_m"]) <= float(r["bound_upper_m"])
         assert r["within_bound"] == "True"
     assert (tmp_path / "distance.png").stat().st_size > 10_000
