@@ -202,7 +202,7 @@ def test_target_profile_drives_a_firmata_board_and_reads_the_ranger(webcam_video
 
 
 def test_self_calibration_recovers_lc_within_one_percent_and_saves_it(tmp_path):
-    # five placements on the midline, 2 s each; the graph's Lc_m (what the ranging
+    # five placements on the midline, 1.5 s each; the graph's Lc_m (what the ranging
     # uses) plays no part in Eq. 6, so the recovery is against the rig's true 0.2 m
     folder = tmp_path / "graphs"
     (folder / "subsystems").mkdir(parents=True)
@@ -216,7 +216,7 @@ def test_self_calibration_recovers_lc_within_one_percent_and_saves_it(tmp_path):
     text = text.replace(re.search(r"\n  Lc_m: [\d.]+", text).group(0), "\n  Lc_m: 0.19")
     open(graph, "w").write(text)
     cal = load("vergence_calibrate")
-    result = cal.calibrate(graph, (0.3, 0.4, 0.5, 0.6, 0.7), hold_s=2.0)
+    result = cal.calibrate(graph, (0.3, 0.4, 0.5, 0.6, 0.7), hold_s=1.5)
     assert len(result["placements"]) == 5
     assert all(p["samples"] > 0 for p in result["placements"])
     assert result["lc_m"] == pytest.approx(LC, rel=0.01)
