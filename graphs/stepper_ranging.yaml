@@ -3,8 +3,9 @@ name: stepper_ranging
 description: >
   Distance by stepper-mounted cameras (docs/stepper-ranging.md): two cameras BC = 20 cm
   apart, each on a stepper of 0.9 degrees a step. The object is stored first (the
-  paper's database: its colour histogram from the left camera's first frame, inside
-  roi), then each camera finds it (ObjectMatcher), searches anticlockwise in 18 degree
+  paper's database: its colour histogram and outline from the left camera's first
+  frame, inside roi), then each camera finds it by colour and shape (ObjectMatcher),
+  searches anticlockwise in 18 degree
   steps until it falls in the right half of the image and centres it
   (subsystems/stepper_eye.yaml). The inner angles of triangle ABC at the cameras,
   D1 = 90 + the left line of sight's azimuth and D2 = 90 - the right's, give the
@@ -90,6 +91,7 @@ links:
   - rig.right -> eye_right.image
   - capture.y -> reference.capture
   - reference.histogram -> eye_left.reference, eye_right.reference
+  - reference.outline -> eye_left.outline, eye_right.outline
   - eye_right.steps -> to_motors.u1
   - eye_left.steps -> to_motors.u2
   - to_motors.y -> motors.steps

@@ -17,6 +17,22 @@ def hs_histogram(hsv: np.ndarray, mask: np.ndarray, bins) -> np.ndarray:
     return cv2.normalize(hist, None, 0, 255, cv2.NORM_MINMAX)
 
 
+def outline_at(hsv: np.ndarray, histogram: np.ndarray, point) -> np.ndarray:
+    """The outer contour, (N, 2) int32 [u, v], of the pixels of the histogram's colours
+    (back-projection > 0) around `point`; (0, 2) when none encloses it."""
+    back = cv2.calcBackProject([hsv], [0, 1], histogram, [*HUE_RANGE, *SAT_RANGE], 1)
+    contours = cv2.findContours((back > 0).astype(np.uint8), cv2.RETR_EXTERNAL,
+                                cv2.CHAIN_APPROX_NONE)[-2]
+    for contour in contours:
+        if cv2.pointPolygonTest(contour, tuple(float(c) for c in point), False) >= 0:
+            return contour.reshape(-1, 2).astype(np.int32)
+    return NO_OUTLINE
+
+
+NO_OUTLINE = np.zeros((0, 2), np.int32)
+NO_OUTLINE.setflags(write=False)
+
+
 class ReferenceStore(Block):
     """The reference object's colour description, the stepper ranging paper's
     "database": stored from a preview frame, recognised later by ObjectMatcher.
@@ -24,9 +40,11 @@ class ReferenceStore(Block):
     When `capture` turns true, the pixels of `image` inside roi = [x, y, w, h] that are
     coloured (saturation >= sat_min and value >= val_min; grey background and shadows are
     left out, as in OpenCV's CamShift sample) make the hue-saturation histogram
-    (hs_histogram, bins [hue, saturation]). With `file` (.npz) the stored histogram is
-    read at start when the file exists, and written at every capture, so an object
-    stored once is known to later runs.
+    (hs_histogram, bins [hue, saturation]); the object's shape is the outline of the
+    pixels of those colours around the roi's centre (outline_at), which ObjectMatcher
+    compares by Hu moments. With `file` (.npz) the stored histogram and outline are read
+    at start when the file exists, and written at every capture, so an object stored
+    once is known to later runs.
     Sample time: inherited. Feedthrough: image, capture.
 
         reference: {type: ReferenceStore, params: {roi: [150, 110, 20, 20]}}
@@ -37,8 +55,10 @@ class ReferenceStore(Block):
                  doc="store the object in roi when this turns true"))
     outputs = (Out("histogram", "array", initial=None,
                    doc="float32 hue x saturation histogram, largest bin 255 (zeros: none)"),
+               Out("outline", "array", initial=NO_OUTLINE,
+                   doc="(N, 2) int32 [u, v] outline of the object ((0, 2): none)"),
                Out("stored", "scalar", dtype="bool", doc="a reference is stored"))
-    states = ("_histogram", "_armed")
+    states = ("_histogram", "_outline", "_armed")
     roi = Param("vector", [150, 110, 20, 20], length=4, integer=True, min=0, units="px",
                 doc="[x, y, w, h] of the object in the preview frame")
     bins = Param("vector", [30, 32], length=2, integer=True, min=1, max=256,
@@ -55,14 +75,17 @@ class ReferenceStore(Block):
 
     def start(self):
         self._histogram = np.zeros((int(self.bins[0]), int(self.bins[1])), np.float32)
+        self._outline = NO_OUTLINE
         self._armed = True
         if self.file and os.path.exists(self.file):
-            stored = np.load(self.file)["histogram"].astype(np.float32)
+            with np.load(self.file) as data:
+                stored = data["histogram"].astype(np.float32)
+                outline = data["outline"].astype(np.int32).reshape(-1, 2)
             if stored.shape != self._histogram.shape:
                 raise self.error(f"{self.file} holds a {stored.shape} histogram, not "
                                  f"{self._histogram.shape}", param="file",
                                  hint="give the bins it was stored with, or capture again")
-            self._histogram = stored
+            self._histogram, self._outline = stored, outline
 
     def _captured(self, image):
         x, y, w, h = (int(v) for v in self.roi)
@@ -78,18 +101,19 @@ class ReferenceStore(Block):
             raise self.error(f"no coloured pixel in roi {[x, y, w, h]} at t = "
                              f"{self.time:g} s", param="roi",
                              hint="put the object in the roi, or lower sat_min / val_min")
-        return hs_histogram(hsv, mask, self.bins)
+        histogram = hs_histogram(hsv, mask, self.bins)
+        return histogram, outline_at(hsv, histogram, (x + (w - 1) / 2, y + (h - 1) / 2))
 
     def output(self, image, capture=False):
         if capture and self._armed and image is not None:
             self._new = self._captured(image)
-            return self._new, True
+            return (*self._new, True)
         self._new = None
-        return self._histogram, bool(self._histogram.any())
+        return self._histogram, self._outline, bool(self._histogram.any())
 
     def update(self, image, capture=False):
         self._armed = not capture
         if self._new is not None:
-            self._histogram = self._new
+            self._histogram, self._outline = self._new
             if self.file:
-                np.savez(self.file, histogram=self._histogram)
+                np.savez(self.file, histogram=self._histogram, outline=self._outline)

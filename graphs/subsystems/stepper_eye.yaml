@@ -2,7 +2,7 @@ servolink: 1
 name: stepper_eye
 description: >
   One camera of the stepper ranging rig (docs/stepper-ranging.md): it finds the stored
-  reference object (ObjectMatcher), turns its stepper to search and centre it (the
+  reference object by its colour and shape (ObjectMatcher), turns its stepper to search and centre it (the
   paper's search as a state chart) and says where its line of sight points. The angle of
   the object off the image centre is the paper's P1 / P = D1 / D (pixel offset over
   image width = angle offset over field of view), positive to the left. SEARCH (leaf 1)
@@ -14,7 +14,7 @@ description: >
   frame was taken from); pan_deg = -count * step_deg wrapped to [-180, 180) is the line
   of sight from the steps alone, azimuth_deg = pan_deg + offset from steps and pixels
   (anticlockwise positive, 0 straight ahead).
-inputs: [image, reference]
+inputs: [image, reference, outline]
 outputs: [steps, found, centred, pan_deg, azimuth_deg, score]
 parameters:
   step_deg: 0.9            # one motor step
@@ -64,6 +64,7 @@ blocks:
 links:
   - image -> match.image
   - reference -> match.reference
+  - outline -> match.outline
   - match.found -> mode.found, found
   - match.u -> offset.u
   - match.score -> score

@@ -104,17 +104,20 @@ def scene(*discs, size=(160, 120)):
 
 
 def stored(image, tmp_path=None, roi=(44, 54, 12, 12)):
+    """ReferenceStore's (histogram, outline) of the object in roi."""
     params = {"roi": list(roi)}
     if tmp_path is not None:
         params["file"] = str(tmp_path / "object.npz")
     store = make_block("ReferenceStore", **params)
-    (histogram, ok), = simulate(store, [(image, True)])
+    (histogram, outline, ok), = simulate(store, [(image, True)])
     assert ok
-    return histogram
+    return histogram, outline
 
 
 def match(image, reference, **params):
-    return simulate(make_block("ObjectMatcher", **params), [(image, reference)])[0]
+    """ObjectMatcher's (found, score, u, v, bbox, shape_distance) for a (histogram,
+    outline) reference."""
+    return simulate(make_block("ObjectMatcher", **params), [(image, *reference)])[0]
 
 
 def test_matcher_finds_the_stored_object_at_its_centre_and_not_the_others():
@@ -124,7 +127,7 @@ def test_matcher_finds_the_stored_object_at_its_centre_and_not_the_others():
     # its drawn centre, so its centroid is that centre, to the binary region's
     # quantisation (a few tenths of a pixel at the anti-aliased edge)
     frame = scene(((112.25, 70.5), 12, RED), ((40, 40), 14, GREEN), ((70, 90), 10, ORANGE))
-    found, score, u, v, bbox = match(frame, reference)
+    found, score, u, v, bbox, _ = match(frame, reference)
     assert found and score > 0.9
     assert (u, v) == (pytest.approx(112.25, abs=0.2), pytest.approx(70.5, abs=0.2))
     assert abs(bbox[2] - 24) <= 2 and bbox[0] < 112.25 < bbox[0] + bbox[2]
@@ -132,11 +135,11 @@ def test_matcher_finds_the_stored_object_at_its_centre_and_not_the_others():
 
 def test_matcher_without_the_object_finds_nothing():
     reference = stored(scene(((50, 60), 15, RED)))
-    found, score, u, v, _ = match(scene(((40, 40), 14, GREEN), ((90, 60), 14, ORANGE)),
-                                  reference)
+    found, score, u, v, *_ = match(scene(((40, 40), 14, GREEN), ((90, 60), 14, ORANGE)),
+                                   reference)
     # orange's hue (OpenCV 13) is two 6-unit bins from red's 0: nothing back-projects
     assert not found and score == 0.0 and math.isnan(u) and math.isnan(v)
-    found, *_ = match(scene(((50, 60), 15, RED)), np.zeros((30, 32), np.float32))
+    found, *_ = match(scene(((50, 60), 15, RED)), (np.zeros((30, 32), np.float32), None))
     assert not found  # no reference stored yet
 
 
@@ -158,11 +161,51 @@ def test_matcher_threshold_decides():
 
 
 def test_store_keeps_the_reference_in_its_file(tmp_path):
-    first = stored(scene(((50, 60), 15, RED)), tmp_path)
+    first, outline = stored(scene(((50, 60), 15, RED)), tmp_path)
     later = make_block("ReferenceStore", file=str(tmp_path / "object.npz"))
-    (histogram, ok), = simulate(later, [(scene(), False)])  # nothing captured this run
-    assert ok and np.array_equal(histogram, first)
+    (histogram, kept, ok), = simulate(later, [(scene(), False)])  # no capture this run
+    assert ok and np.array_equal(histogram, first) and np.array_equal(kept, outline)
     assert first.max() == 255.0 and first.shape == (30, 32)
+
+
+def test_store_outlines_the_object_around_the_roi():
+    # the red disc of radius 15 at (50, 60), beside a green one: its outline's area is
+    # the disc's, pi 15^2 = 707 px^2, to the edge pixels' share (about 2 pi r / 2 = 47)
+    _, outline = stored(scene(((50, 60), 15, RED), ((100, 60), 15, GREEN)))
+    assert cv2.contourArea(outline) == pytest.approx(math.pi * 15 ** 2, abs=50)
+    assert outline.min(axis=0).tolist() >= [34, 44] and \
+        outline.max(axis=0).tolist() <= [66, 76]
+
+
+def test_matcher_compares_the_shape_by_hu_moments():
+    reference = stored(scene(((50, 60), 15, RED)))
+
+    def square(u, v, half):
+        img = scene()
+        cv2.rectangle(img, (u - half, v - half), (u + half, v + half), RED, thickness=-1)
+        return img
+
+    # the same colours: a disc of another size is the object (I1 distance of discs: a
+    # few thousandths); a square is 0.03 from a disc: the object under the default
+    # shape_max 0.05, not under 0.025; a 2:1 ellipse (0.17) is not
+    found, _, _, _, _, disc = match(scene(((110, 60), 10, RED)), reference)
+    assert found and disc < 0.01
+    found, score, u, _, _, to_square = match(square(110, 60, 12), reference)
+    assert found and 0.025 < to_square < 0.05
+    found, score, u, *_ = match(square(110, 60, 12), reference, shape_max=0.025)
+    assert not found and score > 0.9 and math.isnan(u)
+    ellipse = scene()
+    cv2.ellipse(ellipse, (100, 60), (24, 12), 0, 0, 360, RED, thickness=-1)
+    found, *_, to_ellipse = match(ellipse, reference)
+    assert not found and to_ellipse > 0.1
+    # below shape_min_area (150 px^2) the shape is not judged: a 2:1 ellipse of
+    # pi 12 6 = 226 px^2 is refused, with the limit above its area it is found
+    small = scene()
+    cv2.ellipse(small, (100, 60), (12, 6), 0, 0, 360, RED, thickness=-1)
+    assert not match(small, reference)[0]
+    assert match(small, reference, shape_min_area=300)[0]
+    # without an outline, colour alone decides
+    assert match(square(110, 60, 12), (reference[0], None))[0]
 
 
 def test_store_refuses_an_empty_or_misplaced_roi():
