@@ -411,6 +411,17 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return run_command(args)
 
 
+def cmd_edit(args: argparse.Namespace) -> int:
+    from ..tuning import require_aiohttp
+
+    require_aiohttp()
+    from ..editor.server import serve
+
+    host, port = parse_tune(args.port)
+    serve(args.graph, host, port)
+    return 0
+
+
 def cmd_tune(args: argparse.Namespace) -> int:
     from ..tuning.client import run
 
@@ -526,6 +537,11 @@ def build_parser() -> argparse.ArgumentParser:
                         help="the subsystem instance to export")
     export.add_argument("-o", "--output", required=True, metavar="DIR", help="the folder")
     export.set_defaults(func=cmd_export_c)
+    edit = sub.add_parser("edit", help="edit a graph in the browser (docs/editor.md)")
+    edit.add_argument("graph", help="the graph file (a new file starts empty)")
+    edit.add_argument("--port", default="127.0.0.1:8766", metavar="[HOST:]PORT",
+                      help="where the editor's page is served (default 127.0.0.1:8766)")
+    edit.set_defaults(func=cmd_edit)
     blocks = sub.add_parser("blocks", help="the block library reference")
     blocks.add_argument("type", nargs="?", help="one block type")
     blocks.set_defaults(func=cmd_blocks)

@@ -1,0 +1,1 @@
+"""The graph editor: servolink edit GRAPH (docs/editor.md)."""
