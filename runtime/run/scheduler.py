@@ -56,8 +56,6 @@ class Simulator:
         if not 1 <= self.threads <= 64:
             raise GraphError(f"threads = {self.threads}", hint="a number of threads from 1 to 64")
         self._runner = concurrency.Runner(self.threads) if self.threads > 1 else None
-        self.layers: list[concurrency.Layer] = []  # each parallel layer and its measurements
-        self._layer_names: dict[tuple, str] = {}
         self.clock = Clock(model.base_period)
         self.slots: list[Any] = [sig.initial for sig in model.signals]
         self.next_tick = 0
@@ -109,6 +107,8 @@ class Simulator:
     def _build(self) -> None:
         model = self.model
         namespace: dict[str, Any] = {"s": self.slots, "copy": np.array}
+        self.layers: list[concurrency.Layer] = []  # each parallel layer and its measurements
+        self._layer_names: dict[tuple, str] = {}
         self._producer_of_log: dict[CompiledBlock, list[str]] = {}
         for name in self._log:
             producer = model.by_path[model.signals[model.slot_of[name]].producer]
