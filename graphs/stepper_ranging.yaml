@@ -21,6 +21,8 @@ threads: 2
 parameters:
   baseline_m: 0.2
   step_deg: 0.9
+  search_deg: 18           # the search's turn a frame
+  max_steps: 20            # the largest move in one frame, commanded and made
   hfov_deg: 60
   width_px: 320
   height_px: 240
@@ -52,12 +54,13 @@ blocks:
     params: {roi: ["$width_px / 2 - 10", "$height_px / 2 - 10", 20, 20]}
   eye_left:
     subsystem: subsystems/stepper_eye.yaml
-    params: {step_deg: $step_deg, width_px: $width_px, hfov_deg: $hfov_deg}
+    params: &eye {step_deg: $step_deg, search_steps: "round($search_deg / $step_deg)",
+                  max_steps: $max_steps, width_px: $width_px, hfov_deg: $hfov_deg}
   eye_right:
     subsystem: subsystems/stepper_eye.yaml
-    params: {step_deg: $step_deg, width_px: $width_px, hfov_deg: $hfov_deg}
+    params: *eye
   to_motors: {type: Mux, params: {count: 2}}     # [right, left]: the board's a/b, c/d
-  motors: {type: StepperPlant, params: {motors: 2, step_deg: $step_deg, max_steps_per_tick: 20}}
+  motors: {type: StepperPlant, params: {motors: 2, step_deg: $step_deg, max_steps_per_tick: $max_steps}}
   pans: {type: Demux, params: {count: 2}}
   # inner angles of triangle ABC at B (left camera) and C (right camera)
   d1: {type: Fcn, params: {input_names: [a], expression: "90 + a"}}

@@ -28,7 +28,7 @@ bind:
       port: /dev/ttyUSB0
       baud: 9600
       templates: [{cw: "a{steps}", ccw: "b{steps}"}, {cw: "c{steps}", ccw: "d{steps}"}]
-      max_steps_per_tick: 20
+      max_steps_per_tick: $max_steps
       aux_on: "x"
       aux_off: "y"
       safe_command: "y"
