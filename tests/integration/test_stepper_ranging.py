@@ -13,6 +13,7 @@ import os
 
 import numpy as np
 import pytest
+import yaml
 
 from servolink.runtime.api.errors import GraphError
 from servolink.runtime.app.cli import main
@@ -24,9 +25,12 @@ from tests.unit.blocks.test_io_serial import FakePeer
 GRAPH = os.path.join(REPO, "graphs", "stepper_ranging.yaml")
 BOARD = os.path.join(REPO, "graphs", "targets", "stepper_board.yaml")
 STUDY_PATH = os.path.join(REPO, "benchmarks", "stepper_study.py")
-# the graph's ball jumps out of view between 2.5 and 2.55 s and back between 4.5 and
-# 4.55 s (its waypoints)
-JUMPS_S = (2.5, 4.5)
+with open(GRAPH) as _f:
+    _WAYPOINTS = yaml.safe_load(_f)["blocks"]["rig"]["params"]["objects"][0][
+        "trajectory"]["waypoints"]
+# the graph's ball jumps (moves within 0.05 s) out of view at 2.5 s and back at 4.5 s
+JUMPS_S = tuple(a[0] for a, b in zip(_WAYPOINTS, _WAYPOINTS[1:]) if b[0] - a[0] <= 0.05
+                and a[1:] != b[1:] and a[0] > 0)
 
 
 @pytest.fixture(scope="module")
@@ -38,6 +42,7 @@ def study():
 
 
 def test_the_graph_ranges_loses_and_finds_the_ball_again(study, capsys):
+    assert JUMPS_S == (2.5, 4.5)
     names = ["distance.y", "distance_steps.y", "locked.y", "rig.truth",
              "eye_left/mode.state", "eye_right/mode.state"]
     sim = Simulator(compile_file(GRAPH), log=names)
