@@ -8,6 +8,7 @@ the page holds), since they write the graph file and start runs.
 from __future__ import annotations
 
 import asyncio
+import math
 import os
 import socket
 import subprocess
@@ -31,6 +32,18 @@ from .model import GraphDocument, connectable_kinds, palette
 
 STATIC = Path(__file__).with_name("static")
 RUN_START_TIMEOUT = 60.0  # s for a started run's dashboard to answer
+
+
+def _json_safe(value: Any) -> Any:
+    """JSON has no infinities (a default of max_area: inf): their YAML spelling, which
+    the user may type back into a field."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return ".nan" if value != value else (".inf" if value > 0 else "-.inf")
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    return value
 
 
 def _free_port(host: str) -> int:
@@ -94,7 +107,8 @@ class Editor:
     # -- work (on a thread: a compile can take a moment) -------------------------------
     async def _call(self, func: Any, *args: Any) -> Any:
         try:
-            return await asyncio.get_running_loop().run_in_executor(None, func, *args)
+            return _json_safe(await asyncio.get_running_loop().run_in_executor(
+                None, func, *args))
         except GraphError as exc:
             raise ApiError(400, str(exc)) from None
 

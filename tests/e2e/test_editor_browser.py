@@ -233,10 +233,10 @@ def test_one_parameter_is_edited_and_nothing_else_changes(browser, tmp_path):
         page.wait_for_selector("body[data-ready='1']")
         assert page.locator("#messages li.ok").inner_text() == "compiles"
         # subsystem instances are boxes that open into their own (read-only) view
-        page.locator('g.block[data-name="detect_left"] rect.body').dblclick()
-        page.wait_for_selector('#btn-up')
-        assert page.locator('g.block[data-name="threshold"]').count() + \
-            page.locator("g.block").count() > 1
+        page.locator('g.block[data-name="detect_left"] rect.body').click()
+        _edited(page, lambda: page.click("#btn-open"), "graph?view=detect_left")
+        assert page.locator("g.block").evaluate_all("gs => gs.map(g => g.dataset.name)") == \
+            ["hsv", "threshold", "clean", "blobs"]  # subsystems/color_detection.yaml's
         _edited(page, lambda: page.click("#btn-up"), "graph")
         page.locator('g.block[data-name="rig"] rect.body').click()
         control = '.param[data-param="noise_std"] .value'
