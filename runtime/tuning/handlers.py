@@ -23,6 +23,7 @@ from ..run.scheduler import Simulator
 from .monitor import Monitor
 from .names import Names
 from .replies import ApiError, TooBig, json_reply, plain
+from .record import SpanRecorder
 from .save import save_tuned
 from .security import Gate, read_body
 
@@ -33,7 +34,8 @@ STATIC = Path(__file__).resolve().parent / "static"
 
 class Api:
     def __init__(self, sim: Simulator, runner: Runner, stats: TickStats, monitor: Monitor,
-                 names: Names, gate: Gate, pool: concurrent.futures.Executor):
+                 names: Names, gate: Gate, pool: concurrent.futures.Executor,
+                 recorder: SpanRecorder | None = None):
         self.sim = sim
         self.model = sim.model
         self.runner = runner
@@ -42,6 +44,7 @@ class Api:
         self.names = names
         self.gate = gate
         self.pool = pool
+        self.recorder = recorder
         self.tuned: dict[str, None] = {}  # names set successfully since start, in order
         # Staging tries workspace values on the model's entries (plan_changes restores
         # them, under model.workspace_lock; blocks are checked on copies): a reply reads
@@ -264,7 +267,8 @@ class Api:
                            "skipped": stats.skipped, "rates": stats.snapshot(),
                            "devices": plain(stats.device_stats()),
                            "requests": self.gate.requests, "refused": self.gate.refused,
-                           "watchers": self.monitor.watch_count()})
+                           "watchers": self.monitor.watch_count(),
+                           "recording": self.recorder.state() if self.recorder else None})
 
     async def post_run(self, request: web.Request) -> web.Response:
         body = await read_body(request)
@@ -293,6 +297,26 @@ class Api:
             runner.stop()
             await self._in_pool(runner.finished.wait, 5.0)
         return json_reply(self._tick_fields())
+
+    # -- record -------------------------------------------------------------------
+    async def post_record(self, request: web.Request) -> web.Response:
+        """The console's record button (record.py): start, then stop and write."""
+        body = await read_body(request)
+        shape = '{"action": "start", "format": "npz" | "csv" | "mcap", "images": [...]}' \
+                ' or {"action": "stop"}'
+        if not isinstance(body, dict) or body.get("action") not in ("start", "stop") \
+                or set(body) - {"action", "format", "images"} or self.recorder is None:
+            raise ApiError(400, "the body must say what to do", hint=shape)
+        if body["action"] == "start":
+            if self.runner.state == STOPPED:
+                raise ApiError(409, "the run has stopped", name="action",
+                               hint="start the run again")
+            return json_reply(self.recorder.start(body.get("format", "npz"),
+                                                  body.get("images", [])))
+        try:
+            return json_reply(plain(await self._in_pool(self.recorder.stop)))
+        except GraphError as exc:
+            raise ApiError(409, f"cannot write the recording: {exc}", hint=exc.hint) from None
 
     # -- save ---------------------------------------------------------------------
     async def post_save(self, request: web.Request) -> web.Response:

@@ -64,6 +64,7 @@ class Monitor:
         self._watches: tuple[Watch, ...] = ()  # replaced whole: the tick reads it unlocked
         self._previews: tuple[PreviewSource, ...] = ()
         self._sources: dict[int, PreviewSource] = {}
+        self.recorder: Any = None  # record.SpanRecorder: the console's record button
 
     # -- the hook (scheduler thread) --------------------------------------------------
     def __call__(self, k: int, elapsed: float) -> None:
@@ -97,6 +98,8 @@ class Monitor:
                     source.frame = (source.seq, k, image.copy())
                     for wake in source.wakes:
                         wake()
+            if self.recorder is not None:
+                self.recorder.tick(k)
         except Exception:  # the monitor must never stop the run
             self.errors += 1
 

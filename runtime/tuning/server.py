@@ -23,14 +23,17 @@ from ..run.scheduler import Simulator
 from .handlers import Api
 from .monitor import Monitor
 from .names import Names
+from .record import SpanRecorder
 from .protocol import HEADER_TIMEOUT, MAX_CONNECTIONS, Limits, protocol_factory
 from .replies import plain
 from .security import MAX_BODY, Gate, add_security_headers
 from .streams import Streams
+from ..editor.server import Editor, add_routes as add_editor_routes
 
 # MAX_BODY and plain are part of this module's interface (tests and tools import them
 # from here), though they live with the gate and the replies.
 __all__ = ["MAX_BODY", "TuningServer", "plain"]
+RECORD_FOLDER = "out/console"  # the record button's files (relative: to the run's folder)
 
 
 class TuningServer:
@@ -43,7 +46,7 @@ class TuningServer:
     def __init__(self, sim: Simulator, runner: Runner, host: str = "127.0.0.1",
                  port: int = 8765, token: str | None = None,
                  require_token: bool | None = None, header_timeout: float = HEADER_TIMEOUT,
-                 max_connections: int = MAX_CONNECTIONS):
+                 max_connections: int = MAX_CONNECTIONS, record_folder: str = RECORD_FOLDER):
         self.sim = sim
         self.model = sim.model
         self.runner = runner
@@ -57,10 +60,12 @@ class TuningServer:
         self.stats = runner.stats
         self.monitor = Monitor(sim, self.stats)
         sim.monitor = self.monitor
+        self.monitor.recorder = SpanRecorder(sim, record_folder)
         self._pool = concurrent.futures.ThreadPoolExecutor(8, "servolink-tune")
         self._encoder = concurrent.futures.ThreadPoolExecutor(2, "servolink-jpeg")
         names = Names(self.model)
-        self.api = Api(sim, runner, self.stats, self.monitor, names, self.gate, self._pool)
+        self.api = Api(sim, runner, self.stats, self.monitor, names, self.gate, self._pool,
+                       self.monitor.recorder)
         self.streams = Streams(sim, self.monitor, names, self._pool, self._encoder)
         self._thread: threading.Thread | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
@@ -129,6 +134,8 @@ class TuningServer:
         app.router.add_get("/api/preview", streams.preview)
         app.router.add_get("/api/preview.jpg", streams.preview_jpg)
         app.router.add_post("/api/save", api.post_save)
+        add_editor_routes(app, Editor(self.model.file, self.gate, self.host))  # /edit
+        app.router.add_post("/api/record", api.post_record)
         runner = web.AppRunner(app, access_log=None, handle_signals=False,
                                shutdown_timeout=2.0, keepalive_timeout=self.header_timeout)
         await runner.setup()

@@ -54,18 +54,19 @@ def _free_port() -> int:
 class Server:
     """`servolink run GRAPH --tune 127.0.0.1:PORT` in a copy of the graphs."""
 
-    def __init__(self, workdir: Path, token: str | None = None):
-        shutil.copytree(REPO / "graphs", workdir / "graphs")
-        (workdir / "out").mkdir()
+    def __init__(self, workdir: Path, token: str | None = None, port: int | None = None):
+        if not (workdir / "graphs").exists():  # a restart on the same folder keeps it
+            shutil.copytree(REPO / "graphs", workdir / "graphs")
+            (workdir / "out").mkdir()
         self.workdir = workdir
-        self.port = _free_port()
+        self.port = port or _free_port()
         self.token = token
         self.url = f"http://127.0.0.1:{self.port}"
         # with --tune the run goes on until stopped
         command = _servolink() + ["run", GRAPH, "--tune", f"127.0.0.1:{self.port}"]
         if token:
             command += ["--token", token]
-        self.log = open(workdir / "server.log", "w+")
+        self.log = open(workdir / "server.log", "a+")
         self.process = subprocess.Popen(command, cwd=workdir, stdout=self.log,
                                         stderr=subprocess.STDOUT)
         self._wait_ready()
@@ -74,11 +75,17 @@ class Server:
         self.log.flush()
         return (self.workdir / "server.log").read_text()
 
-    def request(self, path: str) -> dict:
+    def request(self, path: str, body: dict | None = None) -> dict:
+        """GET path, or POST the JSON body, as a client that is not a browser."""
         headers = {"Authorization": f"Bearer {self.token}"} if self.token else {}
         if path != "/api/secret":  # the run's secret, as a client that is no browser reads it
             headers["X-Servolink-Secret"] = self.request("/api/secret")["secret"]
-        with urllib.request.urlopen(urllib.request.Request(self.url + path, headers=headers),
+        data = None
+        if body is not None:
+            data = json.dumps(body).encode()
+            headers["Content-Type"] = "application/json"
+        with urllib.request.urlopen(urllib.request.Request(self.url + path, data=data,
+                                                           headers=headers),
                                     timeout=5) as reply:
             return json.load(reply)
 
@@ -167,8 +174,8 @@ def test_dashboard_tunes_the_threshold_and_the_count_drops(browser, server):
         assert _count(page, "detect_left/blobs.count") == "5"
         row = page.locator(SAT_ROW)
         assert row.get_attribute("data-names").split() == ["detect_left.sat", "detect_right.sat"]
-        assert row.locator("input.lo[type=number]").input_value() == "100"
-        assert row.locator("input.hi[type=number]").input_value() == "255"
+        assert row.locator("input.lo.num").input_value() == "100"
+        assert row.locator("input.hi.num").input_value() == "255"
         assert page.locator("#preview").get_attribute("src").startswith(
             "/api/preview?signal=overlay.image")
 
@@ -190,8 +197,8 @@ def test_dashboard_tunes_the_threshold_and_the_count_drops(browser, server):
         page.locator('details[data-block="localize"] > summary').click()
         with page.expect_response(lambda r: r.url.endswith("/api/params")
                                   and r.request.method == "POST") as info:
-            hfov.locator("input[type=number]").fill("500")
-            hfov.locator("input[type=number]").press("Enter")
+            hfov.locator("input.num").fill("500")
+            hfov.locator("input.num").press("Enter")
         assert 400 <= info.value.status < 500
         page.wait_for_function("() => { const e = document.querySelector("
                                "'.param[data-names=\"localize.hfov_deg\"] .param-error');"
@@ -199,13 +206,15 @@ def test_dashboard_tunes_the_threshold_and_the_count_drops(browser, server):
                                " && e.textContent.length > 0; }")
         assert "refused" in page.locator("#last-ack").inner_text()
         page.wait_for_function("() => document.querySelector("
-                               "'.param[data-names=\"localize.hfov_deg\"] input[type=number]')"
+                               "'.param[data-names=\"localize.hfov_deg\"] input.num')"
                                ".value === '60'")
         assert server.request("/api/params?names=localize.hfov_deg")["values"] == \
             {"localize.hfov_deg": 60}
 
-        # save: the tuned value goes into the graph's YAML (the instances' params:)
+        # save: the diff first, then the tuned value goes into the graph's YAML (the
+        # instances' params:)
         page.locator("#btn-save").click()
+        page.locator("#btn-save-confirm").click()
         page.wait_for_function("() => document.querySelector('#save-result')"
                                ".textContent.startsWith('Saved to')")
         saved = (server.workdir / GRAPH).read_text()
