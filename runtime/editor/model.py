@@ -562,6 +562,15 @@ class GraphDocument:
         for name, body in (data.get("blocks") or {}).items():
             blocks.append(self._block_view(str(name), body if isinstance(body, dict) else {},
                                            model))
+        # a subsystem file's own ports: small boxes its links start or end at
+        for port in data.get("inputs") or []:
+            blocks.append({"name": str(port), "io": "input", "summary": "an input of this graph",
+                           "inputs": [], "outputs": [{"name": "", "kind": "any"}],
+                           "params": {}, "declarations": []})
+        for port in data.get("outputs") or []:
+            blocks.append({"name": str(port), "io": "output", "summary": "an output of this "
+                           "graph", "inputs": [{"name": "", "kind": "any"}], "outputs": [],
+                           "params": {}, "declarations": []})
         layout = data.get("layout") if isinstance(data.get("layout"), dict) else {}
         return {
             "file": yamldoc.shown_path(self.path), "name": data.get("name"),

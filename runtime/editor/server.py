@@ -10,6 +10,7 @@ from __future__ import annotations
 import asyncio
 import math
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -238,15 +239,17 @@ def serve(path: str, host: str = "127.0.0.1", port: int = 8766,
         shown = f"[{host}]" if ":" in host else host
         ready(f"editing {yamldoc.shown_path(path)} at http://{shown}:{bound}/edit "
               "(Ctrl-C to stop)")
+        stop = asyncio.Event()
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGINT, signal.SIGTERM):  # either: stop the runs started here
+            loop.add_signal_handler(sig, stop.set)
         try:
-            await asyncio.Event().wait()
+            await stop.wait()
         finally:
             await runner.cleanup()
 
     try:
         asyncio.run(main())
-    except KeyboardInterrupt:
-        pass
     finally:
         editor.close()
 

@@ -208,9 +208,28 @@ def test_the_counter_is_built_from_an_empty_graph(browser, tmp_path):
         diff = _save(page)
         assert "+  detected:" in diff and "+layout:" in diff
         assert not problems, problems
+
+        # Run: the saved graph runs and the page switches to its tuning view, whose Edit
+        # link opens the same editor on the running graph's server
+        with page.expect_navigation(timeout=60_000), \
+                page.expect_response(lambda r: r.url.endswith("/api/edit/run"),
+                                     timeout=60_000) as reply:
+            page.click("#btn-run")
+        assert reply.value.status == 200
+        page.wait_for_function("() => document.querySelector('#model-name')"
+                               ".textContent === 'counter'")
+        dashboard = page.url
+        assert dashboard != server.url and dashboard.startswith("http://127.0.0.1:")
+        with page.expect_navigation():
+            page.click("#edit-link")
+        page.wait_for_selector("body[data-ready='1']")
+        assert page.locator('g.block[data-name="wrap"]').count() == 1
     finally:
         page.close()
         server.close()
+    # the editor stops the runs it started when it is stopped
+    with pytest.raises(OSError):
+        urllib.request.urlopen(dashboard, timeout=5)
 
     saved = graph.read_text()
     assert "  show: [" in saved  # the moved block's position
@@ -235,9 +254,32 @@ def test_one_parameter_is_edited_and_nothing_else_changes(browser, tmp_path):
         # subsystem instances are boxes that open into their own (read-only) view
         page.locator('g.block[data-name="detect_left"] rect.body').click()
         _edited(page, lambda: page.click("#btn-open"), "graph?view=detect_left")
+        # subsystems/color_detection.yaml's blocks, and its ports as boxes
         assert page.locator("g.block").evaluate_all("gs => gs.map(g => g.dataset.name)") == \
-            ["hsv", "threshold", "clean", "blobs"]  # subsystems/color_detection.yaml's
+            ["hsv", "threshold", "clean", "blobs", "image", "centroids", "areas", "count",
+             "bboxes", "diameters_sq", "mask"]
+        assert page.locator('path.link[data-source="image"]').count() == 1
         _edited(page, lambda: page.click("#btn-up"), "graph")
+        _edited(page, lambda: page.locator('g.block[data-name="detect_right"] rect.body')
+                .dblclick(), "graph?view=detect_right")  # a double click opens one too
+        _edited(page, lambda: page.click("#btn-up"), "graph")
+
+        # an image output cannot feed an array input: marked while dragging, refused
+        links = page.locator("path.link").count()
+        start = _port(page, "rig", "left", "out")
+        end = _port(page, "localize", "left_centroids", "in")
+        page.mouse.move(*start)
+        page.mouse.down()
+        page.mouse.move(*end, steps=5)
+        assert "incompatible" in page.locator(
+            'g.block[data-name="localize"] circle.in[data-port="left_centroids"]'
+        ).get_attribute("class")
+        assert "compatible" in page.locator(
+            'g.block[data-name="overlay"] circle.in[data-port="image"]').get_attribute("class")
+        page.mouse.up()
+        page.wait_for_function("() => document.querySelector('#status').textContent"
+                               ".includes('cannot feed')")
+        assert page.locator("path.link").count() == links
         page.locator('g.block[data-name="rig"] rect.body').click()
         control = '.param[data-param="noise_std"] .value'
         assert page.locator(control).input_value() == "2"

@@ -166,13 +166,14 @@ function draw() {
     const g = el("g", { class: "block", transform: `translate(${x},${y})` }, blocks);
     g.dataset.name = block.name;
     if (block.subsystem) g.classList.add("subsystem");
+    if (block.io) g.classList.add("io");
     if (block.name === state.selected) g.classList.add("selected");
     const errors = messagesFor("block", block.name);
     if (errors.length) g.classList.add("has-error");
     el("rect", { class: "body", width: WIDTH, height: h }, g);
     el("text", { class: "title", x: 8, y: 15 }, g).textContent = block.name;
     el("text", { class: "type", x: 8, y: 28 }, g).textContent =
-      block.subsystem ? "\u25a3 " + block.subsystem : block.type;
+      block.subsystem ? "\u25a3 " + block.subsystem : block.io || block.type;
     if (errors.length) el("title", {}, g).textContent = errors.map((m) => m.text).join("\n");
     block.inputs.forEach((port, i) => {
       const cy = HEAD + PORT_GAP * i + PORT_GAP / 2;
@@ -192,7 +193,7 @@ function draw() {
     });
   }
   for (const [source, destination] of view.links) {
-    const [sb, sp] = source.split("."), [db, dp] = destination.split(".");
+    const [sb, sp = ""] = source.split("."), [db, dp = ""] = destination.split(".");
     const a = portPoint(sb, sp, true), b = portPoint(db, dp, false);
     if (!a || !b) continue;
     const path = el("path", { class: "link", d: curve(a, b) }, links);
@@ -255,6 +256,11 @@ function inspect() {
     button("btn-delete-link", "Delete link", () => deleteLink(state.link), pane);
   }
   if (!block) return inspectGraph(pane);
+  if (block.io) {
+    const h = document.createElement("h2");
+    h.textContent = block.name + " (" + block.summary + ")";
+    return pane.append(h);
+  }
   const ro = !view.editable;
   const h = document.createElement("h2");
   h.textContent = block.name;
@@ -387,6 +393,21 @@ function paramControl(block, decl, ro) {
     });
   }
   control.classList.add("value");
+  const bounded = ["float", "int"].includes(decl.kind) && typeof decl.min === "number" &&
+    typeof decl.max === "number" && !reference;
+  if (bounded) {  // a slider across the declared bounds, as the tuning view has
+    const slider = document.createElement("input");
+    slider.type = "range";
+    slider.className = "slider";
+    slider.min = decl.min;
+    slider.max = decl.max;
+    slider.step = decl.integer ? 1 : (decl.max - decl.min) / 100;
+    slider.value = typeof value === "number" ? value : decl.min;
+    slider.disabled = ro;
+    slider.title = `${decl.min} .. ${decl.max}`;
+    slider.addEventListener("change", () => set(Number(slider.value)));
+    row.append(slider);
+  }
   if (control.tagName !== "DIV") control.disabled = ro;
   row.append(control);
   const accepted = document.createElement("div");
@@ -427,6 +448,9 @@ async function openView(name) {
   await run(() => api("graph" + (name ? "?view=" + encodeURIComponent(name) : "")));
 }
 
+// a graph's own port is written by its name alone ("image -> hsv.image")
+const endpoint = (block, port) => port ? block + "." + port : block;
+
 function svgPoint(event) {
   const svg = $("canvas");
   const point = svg.createSVGPoint();
@@ -458,7 +482,7 @@ function onPointerDown(event) {
     for (const port of document.querySelectorAll(".port.in")) {
       port.classList.add(allowed.includes(port.dataset.kind) ? "compatible" : "incompatible");
     }
-    state.drag = { kind: "link", source: name + "." + target.dataset.port, allowed,
+    state.drag = { kind: "link", source: endpoint(name, target.dataset.port), allowed,
                    from: portPoint(name, target.dataset.port, true) };
     return;
   }
@@ -496,7 +520,8 @@ async function onPointerUp(event) {
   $("drag-link").classList.add("hidden");
   if (!drag) return;
   if (drag.kind === "move") {
-    if (drag.moved) await edit({ op: "move", block: drag.name, x: drag.x, y: drag.y });
+    const io = state.view.blocks.some((b) => b.name === drag.name && b.io);
+    if (drag.moved && !io) await edit({ op: "move", block: drag.name, x: drag.x, y: drag.y });
     return;
   }
   for (const port of document.querySelectorAll(".port.in")) {
@@ -508,7 +533,7 @@ async function onPointerUp(event) {
     status(`${drag.source} cannot feed a ${target.dataset.kind} input`, true);
     return;
   }
-  const destination = target.closest(".block").dataset.name + "." + target.dataset.port;
+  const destination = endpoint(target.closest(".block").dataset.name, target.dataset.port);
   await edit({ op: "add_link", source: drag.source, destination });
 }
 
@@ -532,7 +557,8 @@ function onKey(event) {
     run(() => api("redo", {}));
   } else if (event.key === "Delete" || event.key === "Backspace") {
     if (state.link) deleteLink(state.link);
-    else if (state.selected) deleteBlock(state.selected);
+    else if (state.selected && !state.view.blocks.some((b) => b.name === state.selected
+                                                         && b.io)) deleteBlock(state.selected);
   }
 }
 
