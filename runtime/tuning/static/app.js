@@ -584,6 +584,10 @@
     const row = el("div", {class: "param", "data-names": spec.names.join(" "),
                            id: "param-" + slug(spec.names.join("+"))});
     const control = makeControl(spec, (value) => {
+      // the value in force again (a field left after the page set it: the browser's change
+      // event) is no change; sent anyway it would undo a newer change from elsewhere
+      if (sameValue(value, control.shown) && !outbox.inFlight &&
+          !spec.names.some((n) => outbox.pending.has(n))) return;
       for (const n of spec.names) state.values.set(n, value);
       queue(spec.names, value);
     });
