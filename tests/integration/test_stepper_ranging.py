@@ -141,11 +141,11 @@ def test_the_board_profile_drives_the_papers_board_with_its_bytes(tmp_path):
 def test_the_study_writes_its_csv_and_png_and_its_readings_lie_in_the_bound(
         study, tmp_path, capsys):
     assert study.main(["--out", str(tmp_path), "--distances", "0.2,2.0",
-                       "--offsets=-0.1,0.15"]) == 0
+                       "--offsets", "0.02,0.15"]) == 0
     with open(tmp_path / "distance.csv") as f:
         rows = list(csv.DictReader(f))
     assert [(float(r["x_m"]), float(r["y_m"])) for r in rows] == [
-        (0.2, -0.1), (0.2, 0.15), (2.0, -0.1), (2.0, 0.15)]
+        (0.2, 0.02), (0.2, 0.15), (2.0, 0.02), (2.0, 0.15)]
     for r in rows:
         assert float(r["rig_true_m"]) == pytest.approx(float(r["true_m"]), abs=1e-9)
         assert float(r["bound_lower_m"]) <= float(r["steps_m"]) <= float(r["bound_upper_m"])
@@ -175,3 +175,16 @@ def test_a_bad_value_names_the_block_the_parameter_and_what_is_accepted():
     with pytest.raises(GraphError, match=r"stepper_eye.yaml:\d+: eye_left/match: "
                                          r"parameter 'threshold'.*accepted"):
         compile_file(GRAPH, {"eye_left.threshold": 2})
+
+
+@pytest.mark.slow
+def test_the_whole_study_every_placement_within_its_bound(study, tmp_path, capsys):
+    # the documented run: 10 distances x 3 offsets (about 10 s); exit 0 says every
+    # placement locked and its steps-alone reading lies inside its bound
+    assert study.main(["--out", str(tmp_path)]) == 0
+    with open(tmp_path / "distance.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 30 and all(r["within_bound"] == "True" for r in rows)
+    worst = max(abs(float(r["steps_pixels_error_m"])) / float(r["true_m"]) for r in rows)
+    assert worst < 0.02  # from steps and pixels (docs/stepper-ranging.md: 1.2 %)
+    capsys.readouterr()
