@@ -362,22 +362,20 @@ function paramControl(block, decl, ro) {
     control.type = "checkbox";
     control.checked = !!value;
     control.addEventListener("change", () => set(control.checked));
-  } else if ((decl.kind === "pair") && Array.isArray(value) && value.length === 2) {
+  } else if (decl.kind === "pair" && isPair(value)) {
     control = document.createElement("div");
-    control.className = "pair";
-    const parts = value.map((v, i) => {
-      const part = document.createElement("input");
-      part.type = "number";
-      part.className = i ? "hi" : "lo";
-      part.value = v;
-      if (decl.min !== null) part.min = decl.min;
-      if (decl.max !== null) part.max = decl.max;
-      return part;
-    });
+    const parts = pairRow(decl, value, control);
     for (const part of parts) {
       part.addEventListener("change", () => set(parts.map((p) => number(p.value))));
-      control.append(part);
     }
+  } else if (decl.kind === "pairs" && Array.isArray(value) && value.every(isPair)) {
+    // one row of two bounds per pair (hue: [[0, 10], [170, 180]]), and one more to add
+    control = document.createElement("div");
+    const rows = value.map((pair) => pairRow(decl, pair, control));
+    rows.push(pairRow(decl, ["", ""], control));
+    const send = () => set(rows.map((r) => r.map((p) => number(p.value)))
+      .filter((pair) => pair.some((v) => v !== "")));
+    for (const row of rows) for (const part of row) part.addEventListener("change", send);
   } else {
     control = document.createElement("input");
     control.type = "text";
@@ -409,6 +407,7 @@ function paramControl(block, decl, ro) {
     row.append(slider);
   }
   if (control.tagName !== "DIV") control.disabled = ro;
+  else for (const part of control.querySelectorAll("input")) part.disabled = ro;
   row.append(control);
   const accepted = document.createElement("div");
   accepted.className = "accepted";
@@ -416,6 +415,27 @@ function paramControl(block, decl, ro) {
     (decl.required ? " (required)" : "") + "; or $name";
   row.append(accepted);
   return row;
+}
+
+const isPair = (v) => Array.isArray(v) && v.length === 2 &&
+  v.every((x) => typeof x === "number");
+
+function pairRow(decl, pair, parent) {
+  const row = document.createElement("div");
+  row.className = "pair";
+  const parts = pair.map((v, i) => {
+    const part = document.createElement("input");
+    part.type = "number";
+    part.className = i ? "hi" : "lo";
+    part.value = v;
+    part.title = decl.accepted;
+    if (typeof decl.min === "number") part.min = decl.min;
+    if (typeof decl.max === "number") part.max = decl.max;
+    row.append(part);
+    return part;
+  });
+  parent.append(row);
+  return parts;
 }
 
 // -- edits ------------------------------------------------------------------------------
