@@ -217,6 +217,23 @@ def _tune_token(token: str | None, token_file: str | None) -> tuple[str | None, 
     return text, f"generated, written to {path} (mode 0600)"
 
 
+class _DashboardEditor:
+    """The graph editor behind the dashboard's Edit link (/edit, docs/editor.md)."""
+
+    def __init__(self, graph_file: str, host: str):
+        self.graph_file, self.host, self.editor = graph_file, host, None
+
+    def add_routes(self, app: Any, gate: Any) -> None:
+        from ..editor.server import Editor, add_routes
+
+        self.editor = Editor(self.graph_file, gate, self.host)
+        add_routes(app, self.editor)
+
+    def close(self) -> None:  # the runs started from it
+        if self.editor is not None:
+            self.editor.close()
+
+
 def _run_tuned(sim: Any, tune: tuple[str, int], token: str | None, steps: int | None,
                keep_series: bool, token_file: str | None = None) -> tuple[int, Any]:
     """Run paced in real time with the tuning server until stopped (or `steps` ticks);
@@ -231,8 +248,10 @@ def _run_tuned(sim: Any, tune: tuple[str, int], token: str | None, steps: int | 
     stats = _tick_stats(sim, keep_series)
     runner = Runner(sim, stats, steps=steps)
     host, port = tune
+    editor = _DashboardEditor(sim.model.file, host)
     try:
-        server = TuningServer(sim, runner, host=host, port=port, token=token).start()
+        server = TuningServer(sim, runner, host=host, port=port, token=token,
+                              more_routes=editor.add_routes).start()
     except OSError as exc:
         raise GraphError(f"--tune {host}:{port}: cannot listen: {exc.strerror or exc}",
                          hint="choose another port, or 0 for any free one") from None
@@ -249,6 +268,7 @@ def _run_tuned(sim: Any, tune: tuple[str, int], token: str | None, steps: int | 
         return runner.run(), stats
     finally:
         server.close()
+        editor.close()
         print(stats.summary(), file=sys.stderr)
 
 

@@ -9,6 +9,8 @@ the view (blocks, ports, links, the compiler's messages) is read from it after e
 from __future__ import annotations
 
 import difflib
+import inspect
+import math
 import os
 import re
 import tempfile
@@ -20,7 +22,6 @@ import yaml
 from ..api import registry
 from ..api.block import PORT_KINDS
 from ..api.errors import GraphError
-from ..app.reference import _ports as declared_ports
 from ..build import graph as graphfile
 from ..build import yamldoc
 from ..build.compiler import compile_file
@@ -287,8 +288,31 @@ class GraphDocument:
             raise GraphError("the file is not a mapping of keys: edit it by hand first",
                              file=yamldoc.shown_path(self.path), line=1)
         fields = {k: v for k, v in op.items() if k != "op"}
+        try:
+            inspect.signature(method).bind(doc, **fields)
+        except TypeError as exc:
+            raise GraphError(f"edit '{name}': {exc}") from None
+        for key in ("name", "new_name", "block", "param", "source", "destination"):
+            if key in fields and not isinstance(fields[key], str) and \
+                    not (key == "block" and fields[key] is None):
+                raise GraphError(f"edit '{name}': '{key}' must be a string")
         method(doc, **fields)
         self._commit(doc.result())
+
+    def refresh(self) -> None:
+        """Read the file again when it changed on disk (the tuning view's Save) and
+        nothing is edited here; with edits here, saving refuses instead."""
+        if not self.exists or self.dirty:
+            return
+        try:
+            with open(self.path, "rb") as handle:
+                disk = handle.read().decode("utf-8")
+        except OSError:
+            return
+        if disk != self.saved:
+            self.saved = self.text = disk
+            self.undo_stack.clear()
+            self.redo_stack.clear()
 
     def _blocks(self, doc: _Text) -> tuple[yaml.Node, yaml.Node | None]:
         found = doc.top("blocks")
@@ -418,6 +442,8 @@ class GraphDocument:
 
     def _op_move(self, doc: _Text, block: str, x: float, y: float) -> None:
         self._block(doc, block)
+        if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in (x, y)):
+            raise GraphError(f"a position is two numbers, not {x!r:.20}, {y!r:.20}")
         position = flow([round(float(x)), round(float(y))])
         found = doc.top("layout")
         if found is None:
@@ -613,11 +639,14 @@ class GraphDocument:
         else:
             literal = {k: v for k, v in params.items()
                        if k in cls.params and "$" not in str(v)}
-            try:
-                sample = cls(name, literal)
-                ins, outs = sample.input_ports(), sample.output_ports()
-            except Exception:  # noqa: BLE001 - a value the compiler's message names
-                ins, outs, _ = declared_ports(cls)
+            ins, outs = cls.inputs, cls.outputs  # as declared, when no instance can be made
+            for values in (literal, {}):  # ports may follow parameters (Sum's signs)
+                try:
+                    sample = cls(name, values)
+                    ins, outs = sample.input_ports(), sample.output_ports()
+                    break
+                except Exception:  # noqa: BLE001, S112 - the compiler's message names it
+                    continue
         view.update(type=cls.type_name, summary=summary(cls),
                     inputs=[{"name": p.name, "kind": p.kind, "optional": p.optional,
                              "units": p.units} for p in ins],

@@ -117,6 +117,7 @@ class Editor:
         with self.lock:
             if view:
                 return self._subsystem_view(view)
+            self.document.refresh()
             data = self.document.view()
         data["auto_positions"] = place(data)
         data["editable"] = True

@@ -15,6 +15,7 @@ from __future__ import annotations
 import asyncio
 import concurrent.futures
 import threading
+from collections.abc import Callable
 
 from aiohttp import web
 
@@ -28,7 +29,6 @@ from .protocol import HEADER_TIMEOUT, MAX_CONNECTIONS, Limits, protocol_factory
 from .replies import plain
 from .security import MAX_BODY, Gate, add_security_headers
 from .streams import Streams
-from ..editor.server import Editor, add_routes as add_editor_routes
 
 # MAX_BODY and plain are part of this module's interface (tests and tools import them
 # from here), though they live with the gate and the replies.
@@ -46,8 +46,12 @@ class TuningServer:
     def __init__(self, sim: Simulator, runner: Runner, host: str = "127.0.0.1",
                  port: int = 8765, token: str | None = None,
                  require_token: bool | None = None, header_timeout: float = HEADER_TIMEOUT,
-                 max_connections: int = MAX_CONNECTIONS, record_folder: str = RECORD_FOLDER):
+                 max_connections: int = MAX_CONNECTIONS, record_folder: str = RECORD_FOLDER,
+                 more_routes: Callable[[web.Application, Gate], None] | None = None):
         self.sim = sim
+        # routes a higher layer adds behind the same gate (the graph editor at /edit,
+        # runtime/app/cli.py): this layer does not import them
+        self.more_routes = more_routes
         self.model = sim.model
         self.runner = runner
         self.host = host
@@ -134,7 +138,8 @@ class TuningServer:
         app.router.add_get("/api/preview", streams.preview)
         app.router.add_get("/api/preview.jpg", streams.preview_jpg)
         app.router.add_post("/api/save", api.post_save)
-        add_editor_routes(app, Editor(self.model.file, self.gate, self.host))  # /edit
+        if self.more_routes is not None:
+            self.more_routes(app, self.gate)
         app.router.add_post("/api/record", api.post_record)
         runner = web.AppRunner(app, access_log=None, handle_signals=False,
                                shutdown_timeout=2.0, keepalive_timeout=self.header_timeout)

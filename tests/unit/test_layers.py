@@ -2,7 +2,7 @@
 inside functions): each layer imports only itself and the layers below it, and no
 module imports itself through others (no import cycle).
 
-    api  <  build  <  run, codegen  <  tuning  <  app;   blocks import api only
+    api  <  build  <  run, codegen  <  tuning  <  editor  <  app;   blocks import api only
 
 The expected edges are the rule above, written by hand; the actual ones come from the
 AST of each file, so a late import cannot hide a dependency."""
@@ -24,7 +24,8 @@ MAY_IMPORT = {
     "run": {"api", "build"},
     "codegen": {"api", "build"},
     "tuning": {"api", "build", "run"},
-    "app": {"api", "build", "run", "codegen", "tuning", "blocks"},
+    "editor": {"api", "build", "run", "tuning"},
+    "app": {"api", "build", "run", "codegen", "tuning", "editor", "blocks"},
     "blocks": {"api"},
     "runtime": set(),  # runtime/__init__.py
 }

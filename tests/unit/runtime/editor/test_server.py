@@ -67,3 +67,20 @@ def test_a_subsystem_opens_read_only_with_its_ports(tmp_path):
 def test_values_json_cannot_hold_go_as_their_yaml_spelling():
     assert _json_safe({"max": math.inf, "v": [-math.inf, math.nan, 1.5]}) == \
         {"max": ".inf", "v": ["-.inf", ".nan", 1.5]}
+
+
+def test_a_save_elsewhere_is_read_again_unless_edited_here(tmp_path):
+    """The tuning view's Save writes the file the dashboard's editor has open."""
+    editor = _editor(tmp_path)
+    path = Path(editor.document.path)
+    path.write_text(path.read_text().replace("objects: 4 ", "objects: 5 "))
+    assert editor._view()["parameters"] == {"objects": 5}
+    editor._edit({"op": "set_workspace", "name": "objects", "text": "6"})
+    path.write_text(path.read_text().replace("objects: 5 ", "objects: 7 "))
+    assert editor._view()["parameters"] == {"objects": 6}  # the edit here is kept
+    with pytest.raises(Exception, match="changed on disk"):
+        editor._save()
+    with pytest.raises(ApiError, match="must be a string|takes"):
+        asyncio.run(editor._call(editor._edit, {"op": "add_block", "name": 3, "type": "Gain"}))
+    with pytest.raises(ApiError, match="unexpected keyword"):
+        asyncio.run(editor._call(editor._edit, {"op": "move", "block": "wrap", "x": 1, "y": 2, "z": 3}))
