@@ -36,8 +36,11 @@ def main(out: Path) -> None:
                     page = browser.new_page(viewport={"width": width, "height": height})
                     page.goto(server.url)
                     page.wait_for_selector("body[data-ready='1']")
-                    page.locator('g.block[data-name="wrap"] rect.body').click()
-                    page.wait_for_selector('.param[data-param="criterion"]')
+                    # a block near the left edge on the phone, whose drawing scrolls
+                    block, param = ("wrap", "criterion") if width > 800 else \
+                        ("count", "initial")
+                    page.locator(f'g.block[data-name="{block}"] rect.body').click()
+                    page.wait_for_selector(f'.param[data-param="{param}"]')
                     name = f"editor_{width}.png"
                     page.screenshot(path=str(out / name), full_page=width < 800)
                     print(out / name)

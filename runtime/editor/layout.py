@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import networkx as nx
 
-COLUMN = 230  # px between layers
+COLUMN = 200  # px from one layer to the next (a block is 160 wide)
 ROW = 120  # px between blocks of a layer
 MARGIN = 30
 SWEEPS = 4
@@ -56,9 +56,14 @@ def layers(names: list[str], links: list[tuple[str, str]]) -> list[list[str]]:
 
 
 def place(view: dict) -> dict[str, list[int]]:
-    """Positions [x, y] for the view's blocks that have none in its `layout:`."""
+    """Positions [x, y] for the view's blocks that have none in its `layout:`. A link into
+    an input that is not fed through (a UnitDelay's) closes a loop: it is set aside
+    first, so the loop reads from the delay onwards, left to right."""
     names = [b["name"] for b in view["blocks"]]
-    links = [(s.split(".")[0], d.split(".")[0]) for s, d in view["links"]]
+    delayed = {f"{b['name']}.{p['name']}" for b in view["blocks"] for p in b["inputs"]
+               if p.get("feedthrough") is False}
+    links = [(s.split(".")[0], d.split(".")[0]) for s, d in view["links"]
+             if d not in delayed]
     kept = view.get("positions") or {}
     placed = {}
     for x, column in enumerate(layers(names, links)):

@@ -649,7 +649,7 @@ class GraphDocument:
                     continue
         view.update(type=cls.type_name, summary=summary(cls),
                     inputs=[{"name": p.name, "kind": p.kind, "optional": p.optional,
-                             "units": p.units} for p in ins],
+                             "units": p.units, "feedthrough": p.feedthrough} for p in ins],
                     outputs=[{"name": p.name, "kind": p.kind, "units": p.units}
                              for p in outs],
                     declarations=[decl.describe() for decl in cls.params.values()])

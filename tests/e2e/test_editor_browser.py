@@ -104,6 +104,7 @@ def _port(page, block: str, port: str, side: str):
 def _connect(page, source: str, destination: str) -> None:
     """Drag from the output port to the input port, as a user does."""
     (sb, sp), (db, dp) = source.split("."), destination.split(".")
+    page.locator("#canvas-scroll").evaluate("p => p.scrollTo(0, 0)")  # the whole drawing
     start, end = _port(page, sb, sp, "out"), _port(page, db, dp, "in")
 
     def drag():
@@ -144,6 +145,7 @@ def test_the_counter_is_built_from_an_empty_graph(browser, tmp_path):
     graph = tmp_path / "counter.yaml"
     server = EditorServer(graph)
     page, problems = _open(browser, server.url)
+    page.set_viewport_size({"width": 1400, "height": 1800})  # eleven blocks in a column
     try:
         page.wait_for_selector("body[data-ready='1']")
         assert not page.locator("g.block").count()
@@ -287,6 +289,17 @@ def test_one_parameter_is_edited_and_nothing_else_changes(browser, tmp_path):
         diff = _save(page)
         assert "-      noise_std: 2" in diff and "+      noise_std: 3" in diff
         assert not problems, problems
+
+        # on a 390 px phone the page does not scroll sideways: the drawing scrolls in its
+        # own pane, and the panes stack
+        phone = browser.new_page(viewport={"width": 390, "height": 844})
+        phone.goto(server.url)
+        phone.wait_for_selector("body[data-ready='1']")
+        width = phone.evaluate("document.documentElement.scrollWidth")
+        assert width <= 390, width
+        assert phone.evaluate("(() => { const p = document.getElementById('canvas-scroll');"
+                              " return p.scrollWidth > p.clientWidth; })()")
+        phone.close()
     finally:
         page.close()
         server.close()

@@ -4,7 +4,7 @@
 
 const SECRET = document.querySelector('meta[name="servolink-secret"]').content;
 const SVG = "http://www.w3.org/2000/svg";
-const WIDTH = 160, PORT_GAP = 20, HEAD = 34;
+const WIDTH = 160, PORT_GAP = 20, HEAD = 34, MIN_SCALE = 0.5;
 const state = { view: null, palette: [], kinds: {}, selected: null, link: null, sub: null,
                 drag: null };
 const $ = (id) => document.getElementById(id);
@@ -104,7 +104,10 @@ function portPoint(name, port, output) {
   return [x + (output ? WIDTH : 0), y + HEAD + PORT_GAP * index + PORT_GAP / 2];
 }
 
-function curve(a, b) {
+function curve(a, b, under) {
+  if (under !== undefined && b[0] < a[0] + 30) {  // a feedback link: round beneath both
+    return `M${a[0]},${a[1]} H${a[0] + 15} V${under} H${b[0] - 15} V${b[1]} H${b[0]}`;
+  }
   const dx = Math.max(40, Math.abs(b[0] - a[0]) / 2);
   return `M${a[0]},${a[1]} C${a[0] + dx},${a[1]} ${b[0] - dx},${b[1]} ${b[0]},${b[1]}`;
 }
@@ -196,7 +199,9 @@ function draw() {
     const [sb, sp = ""] = source.split("."), [db, dp = ""] = destination.split(".");
     const a = portPoint(sb, sp, true), b = portPoint(db, dp, false);
     if (!a || !b) continue;
-    const path = el("path", { class: "link", d: curve(a, b) }, links);
+    const under = Math.max(...[sb, db].map((n) => position(n)[1] +
+      height(view.blocks.find((k) => k.name === n)))) + 12;
+    const path = el("path", { class: "link", d: curve(a, b, under) }, links);
     path.dataset.source = source;
     path.dataset.destination = destination;
     const errors = messagesFor("link", [source, destination]);
@@ -209,7 +214,12 @@ function draw() {
     }
   }
   const svg = $("canvas");
+  // the whole graph when it fits, else at least half size, scrolled inside its pane
+  const pane = $("canvas-scroll");
+  const scale = Math.min(1, Math.max(MIN_SCALE, pane.clientWidth / right));
   svg.setAttribute("viewBox", `0 0 ${right} ${bottom}`);
+  svg.setAttribute("width", Math.max(right * scale, pane.clientWidth - 1));
+  svg.setAttribute("height", Math.max(bottom * scale, pane.clientHeight - 1));
 }
 
 // -- the inspector ----------------------------------------------------------------------
@@ -622,6 +632,7 @@ async function main() {
   window.addEventListener("pointermove", onPointerMove);
   window.addEventListener("pointerup", onPointerUp);
   document.addEventListener("keydown", onKey);
+  window.addEventListener("resize", () => state.view && draw());
   await openView(null);
   document.body.dataset.ready = "1";
 }
