@@ -20,6 +20,18 @@ from tests.e2e.conftest import CHROMIUM_ARGS, chromium_path  # noqa: E402
 from tests.e2e.test_editor_browser import EditorServer  # noqa: E402
 
 
+def _shrink(path: Path) -> None:
+    """64 colours are plenty for a page of flat colours: a third of the bytes (Pillow,
+    which matplotlib brings; without it the PNG stays as Chromium wrote it)."""
+    try:
+        from PIL import Image
+    except ImportError:
+        return
+    with Image.open(path) as image:
+        small = image.convert("RGB").quantize(64)
+    small.save(path, optimize=True)
+
+
 def main(out: Path) -> None:
     from playwright.sync_api import sync_playwright
 
@@ -43,6 +55,7 @@ def main(out: Path) -> None:
                     page.wait_for_selector(f'.param[data-param="{param}"]')
                     name = f"editor_{width}.png"
                     page.screenshot(path=str(out / name), full_page=width < 800)
+                    _shrink(out / name)
                     print(out / name)
                     page.close()
                 browser.close()

@@ -242,6 +242,7 @@ class GraphDocument:
 
     def __init__(self, path: str):
         self.path = os.path.abspath(path)
+        self.shown = yamldoc.shown_path(path)  # as the user gave it, as messages name it
         self.exists = os.path.exists(self.path)
         if self.exists:
             with open(self.path, "rb") as handle:
@@ -286,7 +287,7 @@ class GraphDocument:
         doc = _Text(self.text)
         if not isinstance(doc.root, yaml.MappingNode):
             raise GraphError("the file is not a mapping of keys: edit it by hand first",
-                             file=yamldoc.shown_path(self.path), line=1)
+                             file=self.shown, line=1)
         fields = {k: v for k, v in op.items() if k != "op"}
         try:
             inspect.signature(method).bind(doc, **fields)
@@ -317,7 +318,7 @@ class GraphDocument:
     def _blocks(self, doc: _Text) -> tuple[yaml.Node, yaml.Node | None]:
         found = doc.top("blocks")
         if found is None:
-            raise GraphError("the file has no 'blocks:'", file=yamldoc.shown_path(self.path))
+            raise GraphError("the file has no 'blocks:'", file=self.shown)
         return found
 
     def _block(self, doc: _Text, name: str) -> tuple[yaml.Node, yaml.Node]:
@@ -518,7 +519,7 @@ class GraphDocument:
             with open(self.path, "rb") as handle:
                 if handle.read().decode("utf-8") != self.saved:
                     raise GraphError("the file changed on disk since it was opened",
-                                     file=yamldoc.shown_path(self.path),
+                                     file=self.shown,
                                      hint="nothing was written; open it again")
             backup = self.path + ".bak"
             with open(backup, "wb") as out:
@@ -547,13 +548,13 @@ class GraphDocument:
         except GraphError as exc:
             return None, [self._place(exc, yamldoc.shown_path(temp))]
         except yaml.YAMLError as exc:
-            return None, [{"text": f"{yamldoc.shown_path(self.path)}: {exc}",
+            return None, [{"text": f"{self.shown}: {exc}",
                            "block": None, "link": None}]
         finally:
             os.unlink(temp)
 
     def _place(self, exc: GraphError, temp_shown: str) -> dict:
-        shown = yamldoc.shown_path(self.path)
+        shown = self.shown
         in_this_file = exc.file in (None, temp_shown)
         if exc.file == temp_shown:
             exc.file = shown
@@ -599,7 +600,7 @@ class GraphDocument:
                            "params": {}, "declarations": []})
         layout = data.get("layout") if isinstance(data.get("layout"), dict) else {}
         return {
-            "file": yamldoc.shown_path(self.path), "name": data.get("name"),
+            "file": self.shown, "name": data.get("name"),
             "rate": data.get("rate"), "parameters": data.get("parameters") or {},
             "inputs": data.get("inputs") or [], "outputs": data.get("outputs") or [],
             "blocks": blocks,

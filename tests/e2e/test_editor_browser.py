@@ -39,7 +39,7 @@ class EditorServer:
         self.url = f"http://127.0.0.1:{self.port}/edit"
         self.log = open(graph.parent / "editor.log", "w+")
         self.process = subprocess.Popen(
-            _servolink() + ["edit", str(graph), "--port", f"127.0.0.1:{self.port}"],
+            _servolink() + ["edit", graph.name, "--port", f"127.0.0.1:{self.port}"],
             cwd=graph.parent, stdout=self.log, stderr=subprocess.STDOUT)
         end = time.monotonic() + 60
         while time.monotonic() < end:
