@@ -95,6 +95,12 @@ class _Text:
         loader = yaml.SafeLoader(text)
         try:
             self.root = loader.get_single_node()
+        except yaml.YAMLError as exc:
+            mark = getattr(exc, "problem_mark", None)
+            raise GraphError(f"the file is not valid YAML ({getattr(exc, 'problem', exc)})",
+                             line=mark.line + 1 if mark else None,
+                             hint="fix it in a text editor; the editor edits a graph that "
+                                  "reads") from None
         finally:
             loader.dispose()
         self.edits: list[Edit] = []
@@ -248,13 +254,17 @@ class GraphDocument:
             with open(self.path, "rb") as handle:
                 self.saved = handle.read().decode("utf-8")
         else:
-            name = os.path.splitext(os.path.basename(self.path))[0]
             self.saved = ""
-            self._initial = EMPTY_GRAPH.format(name=name if graphfile.NAME.match(name)
-                                               else "graph")
-        self.text = self.saved if self.exists else self._initial
+            self._initial = EMPTY_GRAPH.format(name=self._name())
+        if self.exists and not self.saved.strip():  # an empty file: an empty graph
+            self._initial = EMPTY_GRAPH.format(name=self._name())
+        self.text = self.saved if self.exists and self.saved.strip() else self._initial
         self.undo_stack: list[str] = []
         self.redo_stack: list[str] = []
+
+    def _name(self) -> str:
+        name = os.path.splitext(os.path.basename(self.path))[0]
+        return name if graphfile.NAME.match(name) else "graph"
 
     # -- history ----------------------------------------------------------------------
     def _commit(self, text: str) -> None:
@@ -561,8 +571,11 @@ class GraphDocument:
         text = str(exc).replace(temp_shown, shown)
         block = exc.path.split("/")[0] if exc.path and not exc.path.startswith("--") else None
         link = None
-        if in_this_file and exc.line:
+        try:
             doc = _Text(self.text)
+        except GraphError:  # not YAML: the message has the line
+            in_this_file = False
+        if in_this_file and exc.line:
             found = doc.top("links")
             if found and isinstance(found[1], yaml.SequenceNode):
                 for item in found[1].value:
@@ -582,7 +595,10 @@ class GraphDocument:
         """What the page draws: blocks with ports and parameters, links, the graph's
         settings, positions kept in `layout:`, and the compiler's messages."""
         model, messages = self.compile()
-        doc = _Text(self.text)
+        try:
+            doc = _Text(self.text)
+        except GraphError:  # not YAML: nothing to draw, the message says where
+            doc = _Text("{}")
         data = _loaded(doc.root) if doc.root is not None else {}
         data = data if isinstance(data, dict) else {}
         blocks = []

@@ -7,6 +7,9 @@ import difflib
 import shutil
 from pathlib import Path
 
+import pytest
+
+from servolink.runtime.api.errors import GraphError
 from servolink.runtime.build.compiler import compile_file
 from servolink.runtime.editor.layout import layers
 from servolink.runtime.editor.model import GraphDocument, connectable_kinds
@@ -116,3 +119,19 @@ def test_layers_put_a_loop_left_to_right_and_images_stay_with_images():
     kinds = connectable_kinds()  # flatten's check_kinds: image only with image (or any)
     assert "scalar" not in kinds["image"] and "image" in kinds["image"]
     assert set(kinds["any"]) == set(kinds) and "image" not in kinds["vector"]
+
+
+def test_a_file_that_is_not_yaml_is_shown_with_its_message_and_not_edited(tmp_path):
+    path = tmp_path / "broken.yaml"
+    path.write_text("servolink: 1\nblocks: {a: {type: Gain}\n")
+    doc = GraphDocument(str(path))
+    view = doc.view()
+    assert view["blocks"] == [] and not view["compiles"]
+    assert "broken.yaml" in view["messages"][0]["text"]
+    with pytest.raises(GraphError, match="not valid YAML"):
+        doc.apply({"op": "add_block", "name": "b", "type": "Gain"})
+    empty = tmp_path / "empty.yaml"
+    empty.write_text("")
+    doc = GraphDocument(str(empty))  # an empty file starts as an empty graph
+    doc.apply({"op": "add_block", "name": "b", "type": "Gain"})
+    assert doc.text == "servolink: 1\nname: empty\nblocks:\n  b: {type: Gain}\nlinks:\n"

@@ -83,4 +83,5 @@ def test_a_save_elsewhere_is_read_again_unless_edited_here(tmp_path):
     with pytest.raises(ApiError, match="must be a string|takes"):
         asyncio.run(editor._call(editor._edit, {"op": "add_block", "name": 3, "type": "Gain"}))
     with pytest.raises(ApiError, match="unexpected keyword"):
-        asyncio.run(editor._call(editor._edit, {"op": "move", "block": "wrap", "x": 1, "y": 2, "z": 3}))
+        asyncio.run(editor._call(editor._edit, {"op": "move", "block": "wrap", "x": 1,
+                                                "y": 2, "z": 3}))
