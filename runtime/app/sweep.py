@@ -1126,8 +1126,28 @@ def execute(jobs: list[Job], executors: Executors,
             future.cancel()
         _stop(executor)
         return False
-    executor.shutdown(wait=True)
+    _close(executor)
     return True
+
+
+def _close(executor: Any, grace_s: float = 10.0) -> None:
+    """Every run is in: shut the executor down. A process pool's worker that has not
+    taken its end-of-work sentinel after `grace_s` is terminated: when another worker was
+    killed while it held the task queue's lock (between two tasks), the rest wait on that
+    lock for ever, and shutdown(wait=True) with them."""
+    processes = list((getattr(executor, "_processes", None) or {}).values())
+    if not processes:
+        executor.shutdown(wait=True)
+        return
+    executor.shutdown(wait=False)
+    deadline = time.monotonic() + grace_s
+    for process in processes:
+        process.join(max(deadline - time.monotonic(), 0.0))
+    for process in processes:
+        if process.is_alive():
+            process.kill()  # a stuck worker holds nothing worth saving
+            process.join()
+    executor.shutdown(wait=True)  # the pool's own threads, now that no worker is left
 
 
 def _stop(executor: Any) -> None:

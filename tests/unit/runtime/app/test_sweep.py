@@ -410,6 +410,21 @@ def test_ctrl_c_keeps_what_finished_and_resume_does_the_rest(tmp_path):
         sw.run_sweep(sw.load_sweep(changed, out), sw.Executors(jobs=1), resume=True)
 
 
+def test_closing_the_pool_ends_a_worker_that_never_takes_its_sentinel():
+    """sweep._close after the last run: a worker that cannot take its end-of-work
+    sentinel (here stopped with SIGSTOP; in a sweep, one waiting on the task queue's lock
+    that a killed worker held) is killed after the grace time, where shutdown(wait=True)
+    would wait for it for ever; the other worker ends normally."""
+    executor = sw.Executors(jobs=2).make()
+    assert executor.submit(os.getpid).result() > 0
+    processes = list(executor._processes.values())
+    assert len(processes) == 2
+    os.kill(processes[0].pid, signal.SIGSTOP)
+    sw._close(executor, grace_s=0.5)
+    assert not any(p.is_alive() for p in processes)
+    assert (processes[0].exitcode, processes[1].exitcode) == (-signal.SIGKILL, 0)
+
+
 def test_a_pool_worker_killed_during_a_sweep_loses_no_run(tmp_path):
     pytest.importorskip("pyarrow")
     path = write(tmp_path, PID_SWEEP.replace("duration: 6.0", "duration: 20.0"))
