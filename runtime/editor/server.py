@@ -68,7 +68,9 @@ class Editor:
         text = (STATIC / "editor.html").read_text(encoding="utf-8")
         text = text.replace('<meta name="servolink-secret" content="">',
                             f'<meta name="servolink-secret" content="{self.gate.secret}">')
-        return web.Response(text=text, content_type="text/html")
+        response = web.Response(text=text, content_type="text/html")
+        response.headers["Cache-Control"] = "no-store"  # the page holds the secret
+        return response
 
     async def static(self, request: web.Request) -> web.StreamResponse:
         tail = request.match_info["tail"]
