@@ -857,6 +857,10 @@
     }
     // -- freeze, zoom, pan ------------------------------------------------------------
     freeze(end) {
+      if (this.frozenEnd === null) {  // the window as it is shown (it may still be filling)
+        const [start, shownEnd] = this.window();
+        this.span = Math.max(shownEnd - start, 0.2);
+      }
       this.frozenEnd = end;
       this.showFrozen();
       this.dirty = true;
@@ -903,7 +907,6 @@
       });
       canvas.addEventListener("pointermove", (event) => {
         if (drag && Math.abs(event.clientX - drag.x) > 3) {  // a pan: the display freezes
-          if (this.frozenEnd === null) this.span = drag.span;  // the window as it was shown
           this.freeze(drag.end - ((event.clientX - drag.x) / this.plotWidth()) * drag.span);
         }
         this.cursorX = event.offsetX;
@@ -938,7 +941,10 @@
         }
       }
       if (tr.at !== null && this.frozenEnd === null && t >= tr.at + 0.75 * this.span) {
-        this.freeze(tr.at + 0.75 * this.span);  // a quarter before the crossing, the rest after
+        // a quarter of the window before the crossing, the rest after
+        this.frozenEnd = tr.at + 0.75 * this.span;
+        this.showFrozen();
+        this.dirty = true;
         this.status.textContent = `captured: ${tr.mode} through ${fmt(tr.level)} at t = ${fmt(tr.at, 6)} s`;
         this.node.dataset.captured = String(tr.at);
       }
@@ -1027,6 +1033,9 @@
       ctx.font = "11px system-ui, sans-serif";
       const left = 46, right = 8;
       const [tStart, tEnd] = this.window();
+      this.node.dataset.windowStart = String(tStart);  // what is shown (and exported)
+      this.node.dataset.windowEnd = String(tEnd);
+      this.node.dataset.samplesFrom = String(this.first());
       const span = Math.max(tEnd - tStart, 1e-9);
       const tickEvery = niceCeil(span / 5);
       const x = (t) => left + ((t - tStart) / span) * (width - left - right);
