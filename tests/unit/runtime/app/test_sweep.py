@@ -414,7 +414,7 @@ def test_closing_the_pool_ends_a_worker_that_never_takes_its_sentinel():
     """sweep._close after the last run: a worker that cannot take its end-of-work
     sentinel (here stopped with SIGSTOP; in a sweep, one waiting on the task queue's lock
     that a killed worker held) is killed after the grace time, where shutdown(wait=True)
-    would wait for it for ever; the other worker ends normally."""
+    would wait for it for ever."""
     executor = sw.Executors(jobs=2).make()
     assert executor.submit(os.getpid).result() > 0
     processes = list(executor._processes.values())
@@ -422,12 +422,20 @@ def test_closing_the_pool_ends_a_worker_that_never_takes_its_sentinel():
     os.kill(processes[0].pid, signal.SIGSTOP)
     sw._close(executor, grace_s=0.5)
     assert not any(p.is_alive() for p in processes)
-    assert (processes[0].exitcode, processes[1].exitcode) == (-signal.SIGKILL, 0)
+    # the other one ends by its sentinel, or is killed too when the stopped worker was
+    # the one holding the queue's lock (idle workers take turns holding it)
+    assert processes[0].exitcode == -signal.SIGKILL
+    assert processes[1].exitcode in (0, -signal.SIGKILL)
 
 
 def test_a_pool_worker_killed_during_a_sweep_loses_no_run(tmp_path):
     pytest.importorskip("pyarrow")
-    path = write(tmp_path, PID_SWEEP.replace("duration: 6.0", "duration: 20.0"))
+    # 16 runs, so that work is still queued or running when the first row comes back
+    # and the worker that sent it is killed (with 4, a loaded machine could finish them
+    # all before the kill: nothing broke, and the test failed)
+    path = write(tmp_path, PID_SWEEP.replace("duration: 6.0", "duration: 20.0")
+                 .replace("[0.6, 2.4]", "[0.6, 1.2, 1.8, 2.4]")
+                 .replace("[1.0, 3.0]", "[1.0, 1.5, 2.0, 3.0]"))
     killed = []
 
     def kill_one(row):
@@ -440,7 +448,7 @@ def test_a_pool_worker_killed_during_a_sweep_loses_no_run(tmp_path):
     outcome = sw.run_sweep(sw.load_sweep(path, str(tmp_path / "o")), executors,
                            on_row=kill_one)
     assert killed and executors.restarts >= 1
-    assert sorted(r["run"] for r in outcome.rows) == [0, 1, 2, 3]
+    assert sorted(r["run"] for r in outcome.rows) == list(range(16))
     assert all(r["status"] == "ok" for r in outcome.rows)
     calm = sw.run_sweep(sw.load_sweep(path, str(tmp_path / "c")), sw.Executors(jobs=2))
     assert comparable(outcome.rows) == comparable(calm.rows)
