@@ -70,6 +70,10 @@ class Editor:
                             f'<meta name="servolink-secret" content="{self.gate.secret}">')
         response = web.Response(text=text, content_type="text/html")
         response.headers["Cache-Control"] = "no-store"  # the page holds the secret
+        gate = self.gate
+        if gate.require_token and request.query.get("token"):  # for its script and style
+            response.set_cookie("servolink_token", gate.token, httponly=True,
+                                samesite="Strict")
         return response
 
     async def static(self, request: web.Request) -> web.StreamResponse:

@@ -85,3 +85,17 @@ def test_a_save_elsewhere_is_read_again_unless_edited_here(tmp_path):
     with pytest.raises(ApiError, match="unexpected keyword"):
         asyncio.run(editor._call(editor._edit, {"op": "move", "block": "wrap", "x": 1,
                                                 "y": 2, "z": 3}))
+
+
+def test_the_page_holds_the_secret_and_passes_the_token_on(tmp_path):
+    """Opened as /edit?token=T on a server that requires one, the page sets the token's
+    cookie for its own script and style (as the dashboard does), and is never cached."""
+    from aiohttp.test_utils import make_mocked_request
+
+    shutil.copytree(REPO / "graphs", tmp_path / "graphs")
+    gate = Gate("127.0.0.1", token="t0ken")
+    editor = Editor(str(tmp_path / "graphs" / "counter_primitives.yaml"), gate)
+    reply = asyncio.run(editor.page(make_mocked_request("GET", "/edit?token=t0ken")))
+    assert f'<meta name="servolink-secret" content="{gate.secret}">' in reply.text
+    assert reply.headers["Cache-Control"] == "no-store"
+    assert reply.cookies["servolink_token"].value == "t0ken"
