@@ -35,7 +35,12 @@ Z = 1.9 cm, jittered placements, clutter and noise) five ways:
 
     python benchmarks/calibration_study.py [--out out/calibration] [--placements N]
         [--frames F] [--views V] [--calib-resolution 640x480]
-        [--resolutions 320x240,640x480] [--jobs J] [--quick]
+        [--resolutions 320x240,640x480] [--jobs J] [--quick] [--isolate]
+
+--isolate runs, instead, the ideal rig and each imperfection alone (and two controls of the
+right view's sub-pixel sampling phase: a yaw of exactly 5 px, a 0.5 px vertical offset),
+each with its true StereoModel as the file, seeds 1-3, and prints mean |depth error| with
+the paired difference from ideal (benchmarks/README.md: which one makes the gap).
 
 Writes calibration_study.csv (one row per variant, resolution and depth: mean / std / max
 depth error in % of the true X, mean |y|, |z| error in mm, found %), calibration.csv
@@ -76,16 +81,76 @@ CAL_COLUMNS = ("resolution", "method", "views", "rms_px", "baseline_true_mm",
                "fx_right_err_pct", "cy_right_err_px")
 
 
-def imperfect_rig(resolution: str):
-    """The SyntheticStereo block of the study's imperfect rig (for its cameras)."""
+def imperfect_rig(resolution: str, rig_sets=None):
+    """The SyntheticStereo block of the study's imperfect rig (for its cameras), or of the
+    rig that `rig_sets` ("rig.<param>": value, as RIG_SETS) describes."""
     from servolink.runtime.api.testing import make_block
     w, h = acc.RESOLUTIONS[resolution]
+    rig = {k.split(".", 1)[1]: v for k, v in (RIG_SETS if rig_sets is None
+                                               else rig_sets).items()}
     block = make_block("SyntheticStereo", Ts=0.1, resolution=[w, h],
-                       baseline_m=acc.BASELINE_M, hfov_deg=acc.HFOV_DEG,
-                       focal_ratio_right=FOCAL_RATIO, yaw_deg=YAW_DEG,
-                       vertical_offset_px=VERTICAL_OFFSET_PX)
+                       baseline_m=acc.BASELINE_M, hfov_deg=acc.HFOV_DEG, **rig)
     block.start()
     return block
+
+
+def isolation_rigs(resolution="320x240"):
+    """name -> rig sets of the one-at-a-time experiment: each of RIG_SETS alone, and two
+    controls that keep or break the right view's sub-pixel sampling phase of the
+    background: the yaw that turns the view by exactly 5 px (f tan(yaw) = 5) and a
+    0.5 px vertical offset."""
+    f = acc.focal_px(resolution)
+    rigs = {k.split(".", 1)[1]: {k: v} for k, v in RIG_SETS.items()}
+    rigs["yaw_deg_5px"] = {"rig.yaw_deg": math.degrees(math.atan(5.0 / f))}
+    rigs["vertical_offset_px_0.5"] = {"rig.vertical_offset_px": 0.5}
+    return rigs
+
+
+def isolate(out, placements=30, frames=3, seeds=(1, 2, 3), jobs=1, resolution="320x240"):
+    """The ideal rig and each isolation_rigs() rig with its true StereoModel as the file
+    (no calibration error), the same placements and seeds. Returns (names, {(name, seed,
+    x_cm): per-placement |depth error| % in placement order})."""
+    os.makedirs(out, exist_ok=True)
+    rigs = {"ideal": {}} | isolation_rigs(resolution) | {"all": RIG_SETS}
+    errors = {}
+    for name, rig in rigs.items():
+        sets = dict(rig)
+        if rig:
+            path = os.path.abspath(os.path.join(out, f"{name}_truth.yaml"))
+            imperfect_rig(resolution, rig).stereo_model().write(path)
+            sets["localize.calibration"] = path
+        for seed in seeds:
+            result = acc.run_study(os.path.join(out, f"{name}_seed{seed}"), placements,
+                                   frames, resolutions=(resolution,), jobs=jobs, seed=seed,
+                                   plots=False, experiments={"depth"}, sets=sets)
+            for p in sorted(result["placements"], key=lambda p: p.index):
+                key = (name, seed, round(p.config.position_m[0] * 100, 3))
+                errors.setdefault(key, []).append(
+                    abs(p.est_m[0] - p.true_m[0]) / p.true_m[0] * 100)
+    return list(rigs), errors
+
+
+def format_isolation(names, errors):
+    """Per depth: the mean |depth error| % over every seed's placements, and for each rig
+    its paired difference from ideal (same placements) +- its standard error and in how
+    many seeds its mean is above ideal's."""
+    seeds = sorted({s for _n, s, _x in errors})
+    lines = ["One imperfection at a time, true file: mean |depth error| % (paired "
+             "difference from ideal +- std error, seeds above ideal)",
+             "  X cm  " + "  ".join(f"{n:>28}" for n in names)]
+    for x in sorted({x for _n, _s, x in errors}):
+        base = np.concatenate([errors["ideal", s, x] for s in seeds])
+        cells = []
+        for n in names:
+            e = np.concatenate([errors[n, s, x] for s in seeds])
+            d = e - base
+            above = sum(np.mean(errors[n, s, x]) > np.mean(errors["ideal", s, x])
+                        for s in seeds)
+            cells.append(f"{e.mean():.3f}" if n == "ideal" else
+                         f"{e.mean():.3f} ({d.mean():+.3f}+-"
+                         f"{d.std(ddof=1) / math.sqrt(len(d)):.3f}, {above}/{len(seeds)})")
+        lines.append(f"  {x:4g}  " + "  ".join(c.rjust(28) for c in cells))
+    return "\n".join(lines)
 
 
 def stereo_views(stereo, n: int, seed: int):
@@ -437,6 +502,9 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--quick", action="store_true", help="5 placements, 2 frames")
     ap.add_argument("--no-plots", action="store_true")
+    ap.add_argument("--isolate", action="store_true",
+                    help="instead: each imperfection alone with its true file, against "
+                         "ideal, seeds 1-3 (the first resolution)")
     args = ap.parse_args(argv)
     resolutions = tuple(s.strip() for s in args.resolutions.split(",") if s.strip())
     for r in resolutions:
@@ -446,6 +514,12 @@ def main(argv=None) -> int:
     if args.quick:
         placements, frames = 5, 2
     start = time.perf_counter()
+    if args.isolate:
+        names, errors = isolate(args.out, placements, frames, jobs=args.jobs,
+                                resolution=resolutions[0])
+        print(format_isolation(names, errors))
+        print(f"\n{time.perf_counter() - start:.0f} s")
+        return 0
     rows, cal_rows, written = run(args.out, placements, frames, views, resolutions,
                                   args.jobs, args.seed, plots=not args.no_plots,
                                   calib_resolution=args.calib_resolution)

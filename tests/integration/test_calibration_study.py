@@ -1,5 +1,5 @@
 """benchmarks/calibration_study.py: its PNG drawn with OpenCV alone (no matplotlib), its
-rectified-images graph, and (slow) the quick study against what benchmarks/README.md's
+rectified-images graph, the one-at-a-time experiment's rigs, and (slow) the quick study against what benchmarks/README.md's
 calibration_study section concludes."""
 import importlib.util
 import os
@@ -109,3 +109,30 @@ def test_the_quick_study_s_calibrated_path_is_the_true_file_s():
     assert all(by["uncalibrated"][x]["found_pct"] == 0.0 for x in (75.0, 100.0, 150.0, 233.0))
     total = {v: sum(r["err_x_pct_mean"] for r in by[v].values()) for v in by}
     assert total["calibrated_rectified"] > total["calibrated"], total
+
+
+def test_the_isolation_rigs_change_one_thing_and_the_controls_keep_or_break_the_pixel_phase():
+    """isolate()'s rigs: each of the imperfect rig's three settings alone, plus the two
+    controls. Where the rig's straight-ahead direction (a point of the background at
+    infinity, rig x forward) lands in the right image against the ideal rig's (the image
+    centre), by hand at 320x240 with f = 160 / tan(30 deg) = 277.128 px: the study's 1 deg
+    yaw moves it f tan(1 deg) = 4.837 px (not a whole pixel), the 5 px control exactly 5,
+    the 2 px offset exactly 2 rows, the 0.5 px control half a row."""
+    cs = load()
+    rigs = cs.isolation_rigs("320x240")
+    assert {k for rig in rigs.values() for k in rig} == set(cs.RIG_SETS)
+    assert all(len(rig) == 1 for rig in rigs.values())
+    f = 160 / np.tan(np.radians(30))
+
+    def shift(rig):
+        block = cs.imperfect_rig("320x240", rig)
+        rot, _c, fs, cx, cy = block.camera("right")
+        x, y, z = rot @ np.array([1.0, 0.0, 0.0])
+        return fs * x / z, fs * y / z + cy - 119.5
+
+    du, dv = shift({"rig.yaw_deg": 1.0})
+    assert abs(abs(du) - f * np.tan(np.radians(1.0))) < 1e-9 and abs(abs(du) - 4.837) < 1e-3
+    du, dv = shift(rigs["yaw_deg_5px"])
+    assert abs(abs(du) - 5.0) < 1e-9 and abs(dv) < 1e-9
+    assert shift(rigs["vertical_offset_px"]) == pytest.approx((0.0, 2.0), abs=1e-9)
+    assert shift(rigs["vertical_offset_px_0.5"]) == pytest.approx((0.0, 0.5), abs=1e-9)
