@@ -29,10 +29,28 @@ from .background import BackgroundWriter
 MANIFEST = "recording.yaml"
 FORMAT = 1
 FRAME_PATTERN = "{port}_{{:04d}}.png"
+TIMESTAMPS_HEADER = ["hit", "tick", "model_time_s", "wall_time_s"]  # timestamps.csv
 
 
 def source_folder(path):
     return path.replace("/", "__")
+
+
+def save_values(folder, rows_by_output):
+    """A source's values.npz: per non-image output its rows (same shapes: stacked, else
+    flat with the shapes beside). TypeError for an output that is not numeric."""
+    arrays = {}
+    for name, rows in rows_by_output.items():
+        rows = [np.asarray(v) for v in rows]
+        if rows and any(r.dtype == object for r in rows):
+            raise TypeError(f"output '{name}' is not numeric, so it cannot be recorded")
+        if len({r.shape for r in rows}) <= 1:
+            arrays[name] = np.stack(rows) if rows else np.zeros(0)
+        else:
+            arrays[name] = np.concatenate([r.ravel() for r in rows])
+            arrays[f"shape:{name}"] = np.array([r.shape for r in rows], dtype=np.int64)
+    with open(os.path.join(folder, "values.npz"), "wb") as handle:
+        np.savez(handle, **arrays)
 
 
 def read_manifest(folder):
@@ -84,7 +102,7 @@ class RecordTap(Block):
         os.makedirs(self.folder, exist_ok=True)
         self._times = open(os.path.join(self.folder, "timestamps.csv"), "w", newline="")
         self._csv = csv.writer(self._times)
-        self._csv.writerow(["hit", "tick", "model_time_s", "wall_time_s"])
+        self._csv.writerow(TIMESTAMPS_HEADER)
         self._values = {name: [] for name, kind in self.ports if kind != "image"}
 
     def start(self):
@@ -131,20 +149,11 @@ class RecordTap(Block):
         return self._hits if hasattr(self, "_hits") else 0
 
     def write_values(self):
-        """values.npz: per non-image output its rows (same shapes: stacked, else flat with
-        the shapes beside)."""
-        arrays = {}
-        for name, rows in self._values.items():
-            rows = [np.asarray(v) for v in rows[:self.hits()]]
-            if rows and any(r.dtype == object for r in rows):
-                raise self.error(f"output '{name}' is not numeric, so it cannot be recorded")
-            if len({r.shape for r in rows}) <= 1:
-                arrays[name] = np.stack(rows) if rows else np.zeros(0)
-            else:
-                arrays[name] = np.concatenate([r.ravel() for r in rows])
-                arrays[f"shape:{name}"] = np.array([r.shape for r in rows], dtype=np.int64)
-        with open(os.path.join(self.folder, "values.npz"), "wb") as handle:
-            np.savez(handle, **arrays)
+        try:
+            save_values(self.folder, {name: rows[:self.hits()]
+                                      for name, rows in self._values.items()})
+        except TypeError as exc:
+            raise self.error(str(exc)) from None
 
 
 class Replay(Block):

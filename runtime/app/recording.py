@@ -78,23 +78,33 @@ class Recording:
 
     def finish(self, base_period: Fraction, ticks: int) -> str:
         """Write each source's values.npz and recording.yaml; return the manifest's path."""
-        sources = {}
-        for path, tap in self.taps.items():
+        for tap in self.taps.values():
             tap.write_values()
-            sources[path] = {
-                "type": self.types[path], "folder": source_folder(path),
-                "period": float(tap.Ts), "hits": tap.hits(),
-                "outputs": [{"name": n, "kind": k, **({"files": FRAME_PATTERN.format(port=n)}
-                                                       if k == "image" else {})}
-                            for n, k in tap.ports],
-                "timestamps": "timestamps.csv", "values": "values.npz"}
-        doc = {"servolink_recording": FORMAT, "graph": self.graph,
-               "base_period": float(base_period), "ticks": int(ticks), "signals": SIGNALS,
-               "sources": sources}
-        name = os.path.join(self.folder, MANIFEST)
-        with open(name, "w") as handle:
-            yaml.safe_dump(doc, handle, sort_keys=False)
-        return name
+        return write_manifest(self.folder, self.graph, base_period, ticks, {
+            path: (self.types[path], float(tap.Ts), tap.hits(), tap.ports)
+            for path, tap in self.taps.items()})
+
+
+def write_manifest(folder: str, graph: str, base_period: Fraction | float, ticks: int,
+                   sources: dict[str, tuple[str, float, int, list]]) -> str:
+    """recording.yaml for sources {path: (type, period, hits, [[port, kind], ...])};
+    return its path. (Also the tuning console's record button, runtime/tuning/record.py.)"""
+    described = {}
+    for path, (type_name, period, hits, ports) in sources.items():
+        described[path] = {
+            "type": type_name, "folder": source_folder(path), "period": float(period),
+            "hits": int(hits),
+            "outputs": [{"name": n, "kind": k, **({"files": FRAME_PATTERN.format(port=n)}
+                                                   if k == "image" else {})}
+                        for n, k in ports],
+            "timestamps": "timestamps.csv", "values": "values.npz"}
+    doc = {"servolink_recording": FORMAT, "graph": graph,
+           "base_period": float(base_period), "ticks": int(ticks), "signals": SIGNALS,
+           "sources": described}
+    name = os.path.join(folder, MANIFEST)
+    with open(name, "w") as handle:
+        yaml.safe_dump(doc, handle, sort_keys=False)
+    return name
 
 
 def replay(flat: FlatGraph, folder: str) -> dict[str, Any]:

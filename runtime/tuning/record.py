@@ -5,23 +5,32 @@ POST /api/record {"action": "start", "format": "npz", "images": [...]} starts ke
 from the next tick, every non-image signal at each hit of its producer (as --log keeps
 them) and, for .mcap only, the image signals named in "images" (JPEG in the file);
 {"action": "stop"} writes the file into the server's record folder and replies with its
-name and the span's ticks. The scheduler's Monitor calls `tick(k)` after each tick; it
-only copies values, the file is written on the server's pool.
+name and the span's ticks. Format "recording" writes what `--record DIR` writes instead
+(a folder: each image source's outputs at its hits, lossless PNG frames, signals.npz,
+recording.yaml), which `servolink run GRAPH --replay DIR` plays back from its first tick.
+The scheduler's Monitor calls `tick(k)` after each tick; it only copies values, the file
+is written on the server's pool.
 """
 from __future__ import annotations
 
+import csv
 import os
 import threading
+import time
 from typing import Any
 
+import cv2
 import numpy as np
+from servolink.blocks.io.replay import (FRAME_PATTERN, TIMESTAMPS_HEADER, save_values,
+                                        source_folder)
 
 from ..run.mcap_log import signal_descriptions
 from ..run.scheduler import Simulator, _keep
+from ..app.recording import SIGNALS, write_manifest
 from ..run.signal_log import default_signals, write_log
 from .replies import ApiError
 
-FORMATS = ("npz", "csv", "mcap")
+FORMATS = ("npz", "csv", "mcap", "recording")
 MAX_IMAGE_FRAMES = 600  # per image signal (a minute at 10 Hz): the frames stay in memory
 
 
@@ -36,6 +45,8 @@ class Span:
         self.kept: dict[str, tuple[list[int], list[Any]]] = {n: ([], []) for n, _, _ in entries}
         self.images: set[str] = set()
         self.images_cut = False
+        # "recording": per image source (cb), its hits as (tick, wall time, outputs)
+        self.sources: dict[Any, list[tuple[int, float, list[Any]]]] = {}
 
 
 class SpanRecorder:
@@ -71,6 +82,11 @@ class SpanRecorder:
         if images and fmt != "mcap":
             raise ApiError(422, f"images go into .mcap only, not .{fmt}", name="images",
                            hint='{"format": "mcap"} (or no images)')
+        sources = self._image_sources() if fmt == "recording" else []
+        if fmt == "recording" and not sources:
+            raise ApiError(422, "the graph has no image source to record", name="format",
+                           hint="a source is a block with an image output and no connected "
+                                "input; record the signals as npz, csv or mcap")
         with self._lock:
             if self.span is not None:
                 raise ApiError(409, "a recording is running already", name="action",
@@ -78,6 +94,7 @@ class SpanRecorder:
             first = self.sim.next_tick
             span = Span(fmt, self._entries(default_signals(self.model) + images), first)
             span.images = set(images)
+            span.sources = {cb: [] for cb in sources}
             self.span = span
         return {"recording": True, "format": fmt, "from_tick": first}
 
@@ -99,6 +116,12 @@ class SpanRecorder:
                     continue
             ticks.append(k)
             values.append(_keep(slots[slot]))
+        for cb, hits in span.sources.items():
+            if cb.output_hit is not None and cb.output_hit.hits(k):
+                if len(hits) >= MAX_IMAGE_FRAMES:
+                    span.images_cut = True
+                    continue
+                hits.append((k, time.time(), [_keep(slots[s]) for s in cb.out_slots]))
         span.last_tick = k
 
     def stop(self) -> dict[str, Any]:
@@ -110,12 +133,56 @@ class SpanRecorder:
         clock = self.sim.clock
         recorded = {name: (np.array([clock.time_of(k) for k in ticks], dtype=float), values)
                     for name, (ticks, values) in span.kept.items()}
-        name = f"{self.model.name}-ticks{span.first_tick}-{span.last_tick}.{span.format}"
+        name = f"{self.model.name}-ticks{span.first_tick}-{span.last_tick}"
+        if span.format != "recording":
+            name += "." + span.format
         path = os.path.abspath(os.path.join(self.folder, name))
-        write_log(path, recorded, self.described)
+        if span.format == "recording":
+            self._write_recording(path, span, recorded)
+        else:
+            write_log(path, recorded, self.described)
         return {"recording": False, "file": path, "format": span.format,
                 "from_tick": span.first_tick, "to_tick": span.last_tick,
                 "signals": len(recorded), "images_cut": span.images_cut}
+
+    def _image_sources(self) -> list[Any]:
+        """The blocks --record would tap: an image output and no connected input."""
+        internal = {i for i, s in enumerate(self.model.signals) if s.internal}
+        return [cb for cb in self.model.blocks if not cb.inserted
+                and all(slot in internal for slot in cb.in_slots)
+                and any(p.kind == "image" for p in cb.block.output_ports())]
+
+    def _write_recording(self, folder: str, span: Span, recorded: dict) -> None:
+        """The --record folder (blocks/io/replay.py's format) of the span."""
+        if os.path.exists(folder):
+            raise ApiError(409, f"{folder} exists already", hint="record again")
+        clock = self.sim.clock
+        os.makedirs(folder)
+        sources = {}
+        for cb, hits in span.sources.items():
+            ports = [[p.name, p.kind] for p in cb.block.output_ports()]
+            where = os.path.join(folder, source_folder(cb.path))
+            os.makedirs(where)
+            with open(os.path.join(where, "timestamps.csv"), "w", newline="") as handle:
+                out = csv.writer(handle)
+                out.writerow(TIMESTAMPS_HEADER)
+                for n, (k, wall, _) in enumerate(hits):
+                    out.writerow([n, k, repr(clock.time_of(k)), repr(wall)])
+            for (port, kind), column in zip(ports, zip(*[v for _, _, v in hits])):
+                if kind == "image":
+                    for n, image in enumerate(column):
+                        file = os.path.join(where, FRAME_PATTERN.format(port=port).format(n))
+                        if not cv2.imwrite(file, image, [cv2.IMWRITE_PNG_COMPRESSION, 1]):
+                            raise ApiError(409, f"cannot write {file}")
+            try:
+                save_values(where, {port: [v[i] for _, _, v in hits]
+                                    for i, (port, kind) in enumerate(ports) if kind != "image"})
+            except TypeError as exc:
+                raise ApiError(409, f"{cb.path}: {exc}") from None
+            sources[cb.path] = (cb.block.type_name, float(cb.block.Ts), len(hits), ports)
+        write_log(os.path.join(folder, SIGNALS), recorded)
+        write_manifest(folder, self.model.file, self.model.base_period,
+                       span.last_tick - span.first_tick + 1, sources)
 
     def state(self) -> dict[str, Any] | None:
         span = self.span

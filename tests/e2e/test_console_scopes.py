@@ -12,12 +12,13 @@ from __future__ import annotations
 
 import csv
 import io
+import subprocess
 
 import cv2
 import numpy as np
 import pytest
 
-from tests.e2e.test_dashboard_browser import SAT_ROW, Server, _open
+from tests.e2e.test_dashboard_browser import GRAPH, SAT_ROW, Server, _open, _servolink
 
 pytestmark = pytest.mark.browser
 
@@ -286,3 +287,23 @@ def test_record_to_mcap_takes_the_preview_image(page):
     assert topics["/overlay.image"][2] == ticks
     assert topics["/localize.xyz"][1]["units"] == "m"
     assert topics["/localize.count"][2] == ticks
+
+
+def test_record_a_replayable_recording(page, server):
+    """Format "recording" writes what --record writes; `servolink run --replay` plays it
+    from its first tick. The rig's frames are the recorded ones (lossless PNG), so the
+    replayed localisation is, tick for tick, the one the span logged."""
+    reply = _record(page, "recording")
+    folder = reply["file"]
+    ticks = reply["to_tick"] - reply["from_tick"] + 1
+    done = subprocess.run(_servolink() + ["run", GRAPH, "--replay", folder, "--log",
+                                          "out/replayed.npz"],
+                          cwd=server.workdir, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    replayed = np.load(server.workdir / "out" / "replayed.npz")
+    recorded = np.load(f"{folder}/signals.npz")
+    assert len(replayed["localize.xyz"]) == ticks  # the replay ends with the recording
+    np.testing.assert_array_equal(replayed["localize.xyz"], recorded["localize.xyz"])
+    np.testing.assert_array_equal(recorded["time:localize.xyz"],
+                                  [k / 10 for k in range(reply["from_tick"],
+                                                         reply["to_tick"] + 1)])
