@@ -118,7 +118,9 @@ def test_a_discrete_signal_is_drawn_as_steps(page):
     blue = np.abs(lane - BLUE).sum(axis=2) < 90
     extents = [np.ptp(np.nonzero(col)[0]) for col in blue.T if col.any()]
     assert len(extents) > 100  # the series crosses the plot
-    assert max(extents) > 0.5 * lane.shape[0], max(extents)
+    # (the y range holds at most the three values of the window and the span before it:
+    # one step is at least 0.84 / 2 of the plot)
+    assert max(extents) > 0.3 * lane.shape[0], max(extents)
     # and holds its value in between: most columns are a flat line (a few pixels)
     assert np.median(extents) <= 3
 
