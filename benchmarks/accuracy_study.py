@@ -132,10 +132,10 @@ def in_full_view(resolution: str, baseline_m: float, position_m) -> bool:
     return True
 
 
-def configs(resolutions) -> list[Config]:
+def configs(resolutions, depths=DEPTHS_M) -> list[Config]:
     out = []
     for res in resolutions:
-        out += [Config("depth", res, BASELINE_M, (x, HELD_Y_M, HELD_Z_M)) for x in DEPTHS_M]
+        out += [Config("depth", res, BASELINE_M, (x, HELD_Y_M, HELD_Z_M)) for x in depths]
         out += [Config("horizontal", res, BASELINE_M, (HELD_X_M, y, HELD_Z_M))
                 for y in HORIZONTAL_M]
         out += [Config("vertical", res, BASELINE_M, (HELD_X_M, HELD_Y_M, z))
@@ -491,17 +491,19 @@ def write_plots(out: str, figures: dict[str, list[dict]]) -> list[str]:
 def run_study(out: str, placements: int = 30, frames: int = 3,
               baseline_placements: int | None = None, resolutions=tuple(RESOLUTIONS),
               jobs: int = 1, seed: int = 1, plots: bool = True, progress=None,
-              experiments=None, sets: dict | None = None, graph: str = THESIS) -> dict:
+              experiments=None, sets: dict | None = None, graph: str = THESIS,
+              depths=DEPTHS_M) -> dict:
     """Run the study, write the CSVs (and plots) to `out`; `sets`: extra parameter
     overrides for every run (e.g. {"rig.background": "plain"}); `graph`: the thesis graph
-    or a variant with the same block names (calibration_study's rectified one); returns
+    or a variant with the same block names (calibration_study's rectified one); `depths`:
+    the depth sweep's X values (m); returns
     {"figures": {name: rows}, "targets": [...], "placements": [...], "plots": [...],
     "plot_note": str or None}."""
     os.makedirs(out, exist_ok=True)
     if baseline_placements is None:
         baseline_placements = max(1, placements // 3)
     todo = []
-    for c in configs(resolutions):
+    for c in configs(resolutions, depths):
         if experiments is not None and c.experiment not in experiments:
             continue
         n = baseline_placements if c.experiment == "baseline" else placements

@@ -35,12 +35,15 @@ Z = 1.9 cm, jittered placements, clutter and noise) five ways:
 
     python benchmarks/calibration_study.py [--out out/calibration] [--placements N]
         [--frames F] [--views V] [--calib-resolution 640x480]
-        [--resolutions 320x240,640x480] [--jobs J] [--quick] [--isolate]
+        [--resolutions 320x240,640x480] [--jobs J] [--quick] [--isolate | --phase]
 
 --isolate runs, instead, the ideal rig and each imperfection alone (and two controls of the
 right view's sub-pixel sampling phase: a yaw of exactly 5 px, a 0.5 px vertical offset),
 each with its true StereoModel as the file, seeds 1-3, and prints mean |depth error| with
 the paired difference from ideal (benchmarks/README.md: which one makes the gap).
+--phase runs the ideal and the imperfect rig (true file) at the depths whose disparity is
+6.0, 6.1, ... 6.9 and 14.0 ... 14.9 px: the depth error against the disparity's
+fractional part, the two views' relative sub-pixel phase.
 
 Writes calibration_study.csv (one row per variant, resolution and depth: mean / std / max
 depth error in % of the true X, mean |y|, |z| error in mm, found %), calibration.csv
@@ -106,12 +109,30 @@ def isolation_rigs(resolution="320x240"):
     return rigs
 
 
-def isolate(out, placements=30, frames=3, seeds=(1, 2, 3), jobs=1, resolution="320x240"):
-    """The ideal rig and each isolation_rigs() rig with its true StereoModel as the file
-    (no calibration error), the same placements and seeds. Returns (names, {(name, seed,
-    x_cm): per-placement |depth error| % in placement order})."""
+def phase_depths(disparities_px, resolution="320x240"):
+    """The depths (m) at which the ball's silhouette centroids are the given disparities
+    apart: x with f b x / (x^2 - R^2) = d (accuracy_study's sphere disparity), so
+    x = (f b + sqrt((f b)^2 + 4 d^2 R^2)) / (2 d)."""
+    fb = acc.focal_px(resolution) * acc.BASELINE_M
+    r = acc.RADIUS_M
+    return tuple((fb + math.sqrt(fb * fb + 4 * d * d * r * r)) / (2 * d)
+                 for d in disparities_px)
+
+
+PHASE_DISPARITIES_PX = tuple(round(base + k / 10, 1) for base in (6.0, 14.0)
+                             for k in range(10))  # about 2.2 m and 1 m, 0.1 px apart
+
+
+def isolate(out, placements=30, frames=3, seeds=(1, 2, 3), jobs=1, resolution="320x240",
+            rigs=None, depths=None):
+    """The ideal rig and each of `rigs` (default: isolation_rigs() and all three) with
+    its true StereoModel as the file (no calibration error), the same placements and
+    seeds, at `depths` (default the depth sweep's). Returns (names, {(name, seed, x_cm):
+    per-placement |depth error| % in placement order})."""
     os.makedirs(out, exist_ok=True)
-    rigs = {"ideal": {}} | isolation_rigs(resolution) | {"all": RIG_SETS}
+    if rigs is None:
+        rigs = isolation_rigs(resolution) | {"all": RIG_SETS}
+    rigs = {"ideal": {}} | rigs
     errors = {}
     for name, rig in rigs.items():
         sets = dict(rig)
@@ -122,7 +143,8 @@ def isolate(out, placements=30, frames=3, seeds=(1, 2, 3), jobs=1, resolution="3
         for seed in seeds:
             result = acc.run_study(os.path.join(out, f"{name}_seed{seed}"), placements,
                                    frames, resolutions=(resolution,), jobs=jobs, seed=seed,
-                                   plots=False, experiments={"depth"}, sets=sets)
+                                   plots=False, experiments={"depth"}, sets=sets,
+                                   depths=depths or acc.DEPTHS_M)
             for p in sorted(result["placements"], key=lambda p: p.index):
                 key = (name, seed, round(p.config.position_m[0] * 100, 3))
                 errors.setdefault(key, []).append(
@@ -149,7 +171,7 @@ def format_isolation(names, errors):
             cells.append(f"{e.mean():.3f}" if n == "ideal" else
                          f"{e.mean():.3f} ({d.mean():+.3f}+-"
                          f"{d.std(ddof=1) / math.sqrt(len(d)):.3f}, {above}/{len(seeds)})")
-        lines.append(f"  {x:4g}  " + "  ".join(c.rjust(28) for c in cells))
+        lines.append(f"  {x:6.2f}  " + "  ".join(c.rjust(28) for c in cells))
     return "\n".join(lines)
 
 
@@ -505,6 +527,9 @@ def main(argv=None) -> int:
     ap.add_argument("--isolate", action="store_true",
                     help="instead: each imperfection alone with its true file, against "
                          "ideal, seeds 1-3 (the first resolution)")
+    ap.add_argument("--phase", action="store_true",
+                    help="instead: ideal and the imperfect rig (true file) at the depths of "
+                         "disparities 6.0-6.9 and 14.0-14.9 px, seed --seed")
     args = ap.parse_args(argv)
     resolutions = tuple(s.strip() for s in args.resolutions.split(",") if s.strip())
     for r in resolutions:
@@ -514,10 +539,15 @@ def main(argv=None) -> int:
     if args.quick:
         placements, frames = 5, 2
     start = time.perf_counter()
-    if args.isolate:
+    if args.isolate or args.phase:
+        phase = {"rigs": {"all": RIG_SETS}, "seeds": (args.seed,),
+                 "depths": phase_depths(PHASE_DISPARITIES_PX, resolutions[0])}
         names, errors = isolate(args.out, placements, frames, jobs=args.jobs,
-                                resolution=resolutions[0])
+                                resolution=resolutions[0], **(phase if args.phase else {}))
         print(format_isolation(names, errors))
+        if args.phase:
+            print("disparities (px) of those depths, nearest first: "
+                  + ", ".join(f"{d:.1f}" for d in sorted(PHASE_DISPARITIES_PX, reverse=True)))
         print(f"\n{time.perf_counter() - start:.0f} s")
         return 0
     rows, cal_rows, written = run(args.out, placements, frames, views, resolutions,

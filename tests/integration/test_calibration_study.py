@@ -1,6 +1,7 @@
 """benchmarks/calibration_study.py: its PNG drawn with OpenCV alone (no matplotlib), its
-rectified-images graph, the one-at-a-time experiment's rigs, and (slow) the quick study against what benchmarks/README.md's
-calibration_study section concludes."""
+rectified-images graph, the one-at-a-time experiment's rigs and the phase sweep's depths,
+and (slow) the quick study against what benchmarks/README.md's calibration_study section
+concludes."""
 import importlib.util
 import os
 import sys
@@ -136,3 +137,18 @@ def test_the_isolation_rigs_change_one_thing_and_the_controls_keep_or_break_the_
     assert abs(abs(du) - 5.0) < 1e-9 and abs(dv) < 1e-9
     assert shift(rigs["vertical_offset_px"]) == pytest.approx((0.0, 2.0), abs=1e-9)
     assert shift(rigs["vertical_offset_px_0.5"]) == pytest.approx((0.0, 0.5), abs=1e-9)
+
+
+def test_phase_depths_put_the_silhouettes_the_given_disparity_apart():
+    """phase_depths inverts the sphere disparity d = f b x / (x^2 - R^2): its depths are
+    the positive roots of d x^2 - f b x - d R^2 = 0 (numpy.roots), with f = 160 /
+    tan(30 deg), b = 5.09 cm, R = 2 cm; the --phase sweep steps the disparity by 0.1 px
+    near 6 px (about 2.2 m) and 14 px (about 1 m)."""
+    cs = load()
+    fb = 160 / np.tan(np.radians(30)) * 0.0509
+    for d, x in zip((6.0, 6.05, 14.0, 95.0), cs.phase_depths((6.0, 6.05, 14.0, 95.0))):
+        root = max(np.roots([d, -fb, -d * 0.02 ** 2]).real)
+        assert abs(x - root) < 1e-12, (d, x, root)
+    assert cs.PHASE_DISPARITIES_PX[:3] == (6.0, 6.1, 6.2) and len(cs.PHASE_DISPARITIES_PX) == 20
+    assert all(2.0 < x < 2.4 for x in cs.phase_depths(cs.PHASE_DISPARITIES_PX[:10]))
+    assert all(0.94 < x < 1.01 for x in cs.phase_depths(cs.PHASE_DISPARITIES_PX[10:]))
