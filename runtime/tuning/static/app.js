@@ -184,7 +184,7 @@
 
   // A text field with a decimal keyboard, not type=number: a browser empties a number
   // field that holds "abc", so the page could not say what was wrong with it.
-  function numberInput(spec, lo, hi, step, label) {
+  function numberInput(spec, label) {
     return el("input", {
       type: "text", inputmode: "decimal", class: "num", "aria-label": label, spellcheck: "false",
       autocomplete: "off", placeholder: spec.kind === "float" ? "none" : "",
@@ -206,7 +206,7 @@
     const step = stepFor(spec, lo, hi);
     const range = el("input", {type: "range", class: "slider", min: lo, max: hi, step,
                                "aria-label": spec.label});
-    const num = numberInput(spec, lo, hi, step, spec.label + " value");
+    const num = numberInput(spec, spec.label + " value");
     range.addEventListener("input", () => { num.value = range.value; send(Number(range.value)); });
     num.addEventListener("change", () => {
       const v = parseNumber(num.value, spec, spec.label);
@@ -236,8 +236,8 @@
                              "aria-label": `${label} lower bound`});
     const hiR = el("input", {type: "range", class: "hi", min, max, step,
                              "aria-label": `${label} upper bound`});
-    const loN = numberInput(spec, null, null, step, `${label} lower bound value`);
-    const hiN = numberInput(spec, null, null, step, `${label} upper bound value`);
+    const loN = numberInput(spec, `${label} lower bound value`);
+    const hiN = numberInput(spec, `${label} upper bound value`);
     loN.classList.add("lo");
     hiN.classList.add("hi");
     const scale = scaleLabels(spec, min, max);
@@ -334,8 +334,7 @@
   }
 
   function numberControl(spec, send) {
-    const step = spec.kind === "int" ? 1 : "any";
-    const num = numberInput(spec, spec.min, spec.max, step, spec.label);
+    const num = numberInput(spec, spec.label);
     num.addEventListener("change", () => {
       const v = parseNumber(num.value, spec, spec.label);
       if (v instanceof Error) { refuseHere(spec.names, v.message, spec.accepted); return; }
@@ -352,7 +351,7 @@
     function build() {
       row.replaceChildren();
       inputs = value.map((x, i) => {
-        const num = numberInput(spec, spec.min, spec.max, "any", `${spec.label}[${i}]`);
+        const num = numberInput(spec, `${spec.label}[${i}]`);
         num.value = x ?? "";
         num.addEventListener("change", () => {
           const v = parseNumber(num.value, spec, `${spec.label}[${i}]`);
