@@ -100,9 +100,14 @@ class SpanRecorder:
 
     def tick(self, k: int) -> None:
         """After tick k (scheduler thread): keep the values its hits produced."""
-        span = self.span
-        if span is None or k < span.first_tick:
+        if self.span is None:
             return
+        with self._lock:  # stop() takes the span whole, never while a tick adds to it
+            span = self.span
+            if span is not None and k >= span.first_tick:
+                self._keep(span, k)
+
+    def _keep(self, span: Span, k: int) -> None:
         slots = self.sim.slots
         for name, slot, hit in span.entries:
             if hit is None and k != span.first_tick:
