@@ -21,12 +21,15 @@ def _alone(boxes: list[tuple[int, int, int, int]]) -> list[bool]:
         return [True] * k
     if k > 64:  # the pairwise test grows as k^2: let connectedComponents decide
         return [False] * k
-    b = np.array(boxes)
-    x0, y0 = b[:, 0], b[:, 1]
-    x1, y1 = x0 + b[:, 2], y0 + b[:, 3]
-    meet = (x0[:, None] < x1[None, :]) & (x0[None, :] < x1[:, None]) & \
-        (y0[:, None] < y1[None, :]) & (y0[None, :] < y1[:, None])
-    return (meet.sum(axis=1) == 1).tolist()  # each box meets itself
+    alone = [True] * k
+    for i in range(k):  # plain loops: a few boxes cost less than numpy's calls
+        x0, y0, w, h = boxes[i]
+        x1, y1 = x0 + w, y0 + h
+        for j in range(i + 1, k):
+            u0, v0, uw, vh = boxes[j]
+            if u0 < x1 and x0 < u0 + uw and v0 < y1 and y0 < v0 + vh:
+                alone[i] = alone[j] = False
+    return alone
 
 
 class BlobAnalysis(Block):
@@ -137,7 +140,7 @@ class BlobAnalysis(Block):
         if not found:
             return 0, _EMPTY2, _EMPTY, _EMPTY4, _EMPTY, _EMPTY, _EMPTY, _EMPTY
         if len(found) > 1:
-            found.sort(key=self._sort_key)
+            self._sort(found)
         del found[self.max_blobs:]
         return self._statistics(found, mask, weight)
 
@@ -148,13 +151,29 @@ class BlobAnalysis(Block):
         h, w = mask.shape
         self._contour_limit = 200 + h * w // 1000  # beyond this many, labelling is faster
 
-    def _sort_key(self, blob):
-        x, y, _w, _h, area, first_row, first_col, _pix = blob
+    def _primary(self, blob):
+        x, y, _w, _h, area, _pix = blob
         if self.order == "column_major":
-            return (x, first_row)
+            return x
         if self.order == "row_major":
-            return (y, first_col)
-        return (-area, x, first_row)
+            return y
+        return (-area, x)
+
+    def _first_pixel(self, blob):
+        """The tie-break of the order: the first pixel's row in the blob's first column
+        (column_major, area_desc) or its column in the first row (row_major)."""
+        x, y, _w, _h, _area, pix = blob
+        if self.order == "row_major":
+            return x + int(pix[0].argmax())
+        return y + int(pix[:, 0].argmax())
+
+    def _sort(self, found):
+        """Sort in place by the order; the first pixels are looked at only for ties."""
+        keys = [self._primary(b) for b in found]
+        if len(set(keys)) < len(keys):
+            keys = [(k, self._first_pixel(b)) for k, b in zip(keys, found)]
+        order = sorted(range(len(found)), key=keys.__getitem__)
+        found[:] = [found[i] for i in order]
 
     def _keep(self, x, y, w, h, area):
         if area < self.min_area or area > self.max_area:
@@ -190,8 +209,7 @@ class BlobAnalysis(Block):
             area = cv2.countNonZero(pix)
             if not keep(x, y, w, h, area):
                 continue
-            found.append([x, y, w, h, area, y + int(pix[:, 0].argmax()),
-                          x + int(pix[0].argmax()), pix])
+            found.append([x, y, w, h, area, pix])
         return found
 
     def _by_labels(self, mask):
@@ -224,41 +242,38 @@ class BlobAnalysis(Block):
         for i in idx:
             bx, by, bw, bh, ba = (int(v) for v in st[i])
             pix = (labels[by:by + bh, bx:bx + bw] == i + 1).view(np.uint8)
-            found.append([bx, by, bw, bh, ba, by + int(pix[:, 0].argmax()),
-                          bx + int(pix[0].argmax()), pix])
+            found.append([bx, by, bw, bh, ba, pix])
         return found
 
     # -- statistics ---------------------------------------------------------------------
     def _statistics(self, found, mask, weight):
-        m = len(found)
-        cent = np.empty((m, 2))
-        areas = np.empty(m)
-        boxes = np.empty((m, 4), np.int32)
-        major = np.empty(m)
-        minor = np.empty(m)
-        orient = np.empty(m)
+        # Python lists, made arrays once at the end: cheaper than an item set per value
+        cent, areas, major, minor, orient = [], [], [], [], []
         e = self.edge_px
         rows, cols = mask.shape
-        for k, (x, y, w, h, _area, _fr, _fc, pix) in enumerate(found):
+        sqrt = math.sqrt
+        for x, y, w, h, _area, pix in found:
             mo = cv2.moments(pix, True)
             a = mo["m00"]
             cu, cv = x + mo["m10"] / a, y + mo["m01"] / a
             uu = mo["mu20"] / a + 1 / 12
             vv = mo["mu02"] / a + 1 / 12
             uv = mo["mu11"] / a
-            d = math.sqrt((uu - vv) ** 2 + 4 * uv * uv)
-            major[k] = 2 * math.sqrt(2 * (uu + vv + d))
-            minor[k] = 2 * math.sqrt(max(2 * (uu + vv - d), 0.0))
-            orient[k] = -0.5 * math.atan2(2 * uv, uu - vv)
+            d = sqrt((uu - vv) ** 2 + 4 * uv * uv)
+            major.append(2 * sqrt(2 * (uu + vv + d)))
+            minor.append(2 * sqrt(max(2 * (uu + vv - d), 0.0)))
+            orient.append(-0.5 * math.atan2(2 * uv, uu - vv))
             if weight is not None:
                 x0, y0 = max(x - e, 0), max(y - e, 0)
                 x1, y1 = min(x + w + e, cols), min(y + h + e, rows)
                 if e:
-                    own = cv2.copyMakeBorder(pix, y - y0, y1 - y - h, x - x0, x1 - x - w,
-                                             cv2.BORDER_CONSTANT, value=0)
-                    region = cv2.dilate(own, self._ring)
                     around = mask[y0:y1, x0:x1]
-                    if cv2.countNonZero(around) != a:
+                    if cv2.countNonZero(around) == a:  # only this blob's pixels: its own
+                        region = cv2.dilate(around, self._ring)
+                    else:
+                        own = cv2.copyMakeBorder(pix, y - y0, y1 - y - h, x - x0,
+                                                 x1 - x - w, cv2.BORDER_CONSTANT, value=0)
+                        region = cv2.dilate(own, self._ring)
                         # drop pixels of other blobs (set in the mask, not this blob's own)
                         region[(around != 0) & (own == 0)] = 0
                 else:
@@ -268,7 +283,11 @@ class BlobAnalysis(Block):
                 if mw["m00"] > 0:
                     a = mw["m00"]
                     cu, cv = x0 + mw["m10"] / a, y0 + mw["m01"] / a
-            cent[k] = cu, cv
-            areas[k] = a
-            boxes[k] = x, y, w, h
-        return (m, cent, areas, boxes, areas * (4 / math.pi), major, minor, orient)
+            cent.append((cu, cv))
+            areas.append(a)
+        m = len(found)
+        areas_a = np.array(areas, dtype=float)
+        return (m, np.array(cent, dtype=float).reshape(m, 2), areas_a,
+                np.array([b[:4] for b in found], dtype=np.int32).reshape(m, 4),
+                areas_a * (4 / math.pi), np.array(major, dtype=float),
+                np.array(minor, dtype=float), np.array(orient, dtype=float))
