@@ -13,8 +13,8 @@ sine so that every frame differs. Every side below processes exactly these frame
 Sides (each timed over the whole frame set; medians over --repeats, interleaved). The
 servolink sides are timed in their steady state: before the clock starts, each run plays
 the last frames for the ticks in which its parallel layers measure their ways
-(concurrency.Layer: 3 x PROBE ticks, once per run; a long run measures again every 1000
-ticks), as the compile is left out.
+(concurrency.Layer: 3 x PROBE ticks at the start of a run, and again only when the load
+changes), as the compile is left out.
 
 * B   hand-written OpenCV, single-threaded Python, cv2.setNumThreads(1): per camera
       cvtColor BGR2HSV, two cv2.inRange (hue 0-10 and 170-180 with saturation >= 100

@@ -11,17 +11,20 @@ large numpy operations release the GIL, which is where the gain comes from.
 Whether a layer gains depends on the frame size, the machine and its load: small frames
 mean many short OpenCV calls, and each one hands the GIL between the threads (a few
 microseconds each), which can cost more than the overlap saves. So each layer measures:
-for its first ticks, and again every `Layer.EVERY` ticks, it runs in turn on the threads,
-one unit after another on this thread, and (where blocks say they release the GIL,
-`Block.releases_gil`) with only each unit's GIL-releasing part on the threads, and keeps
-the fastest way (medians of `Layer.PROBE` ticks each). The results do not depend on the
-choice.
+over its first ticks it runs in turn on the threads, one unit after another on this
+thread, and (where blocks say they release the GIL, `Block.releases_gil`) with only each
+unit's GIL-releasing part on the threads, and keeps the fastest way (medians of
+`Layer.PROBE` ticks each). Every `Layer.EVERY` ticks it compares the kept way's recent
+median with its measurement and measures again only when it has slowed by a quarter (the
+machine's load changed), so a steady real-time run does not spend ticks in slower ways.
+The results do not depend on the choice.
 """
 from __future__ import annotations
 
 import statistics
 import threading
 import time
+from collections import deque
 from collections.abc import Callable, Sequence
 
 from ..build.model import CompiledBlock, Model
@@ -170,7 +173,9 @@ class Layer:
     """
 
     PROBE = 8  # ticks each way per measurement
-    EVERY = 1000  # ticks from one measurement to the next
+    EVERY = 1000  # ticks between checks of the kept way against its measurement
+    DRIFT = 1.25  # a kept way this much slower than measured: measure the ways again
+    RECENT = 64  # ticks of the kept way that a check looks at
 
     def __init__(self, runner: Runner, functions: Sequence[Callable[[int], None]],
                  split: tuple[Sequence[Callable[[int], None]],
@@ -199,22 +204,36 @@ class Layer:
         self._order = tuple(self.ways.values())
         self._names = tuple(self.ways)
         self._run = self.ways[self.way]
-        self._calls = 0
+        self._probe = 0  # ticks of the measurement under way; None: keeping self.way
         self._times: list[list[float]] = [[] for _ in self._order]
+        self._recent: deque[float] = deque(maxlen=self.RECENT)
+        self._kept = 0
 
     def __call__(self, k: int) -> None:
-        phase = self._calls % self.EVERY
-        self._calls += 1
-        n = len(self._order)
-        if phase >= n * self.PROBE:
+        clock = self.clock
+        if self._probe is None:
+            t0 = clock()
             self._run(k)
+            self._recent.append(clock() - t0)
+            self._kept += 1
+            if self._kept >= self.EVERY:
+                # measuring costs ticks in the slower ways: only when the load has changed
+                self._kept = 0
+                if statistics.median(self._recent) > \
+                        self.DRIFT * self.measured[-1][self.way]:
+                    self._probe = 0
             return
-        t0 = self.clock()
-        self._order[phase % n](k)
-        self._times[phase % n].append(self.clock() - t0)
-        if phase == n * self.PROBE - 1:
+        n = len(self._order)
+        i = self._probe % n
+        t0 = clock()
+        self._order[i](k)
+        self._times[i].append(clock() - t0)
+        self._probe += 1
+        if self._probe == n * self.PROBE:
             medians = {name: statistics.median(t) for name, t in zip(self._names, self._times)}
             self.measured.append(medians)
             self.way = min(medians, key=medians.__getitem__)
             self._run = self.ways[self.way]
             self._times = [[] for _ in self._order]
+            self._recent.clear()
+            self._probe = None

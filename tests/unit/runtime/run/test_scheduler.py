@@ -407,12 +407,13 @@ def test_branch_threads_runner_spreads_units_and_reports_the_first_error():
 def test_a_parallel_layer_keeps_the_way_its_measurement_found_fastest():
     """concurrency.Layer against a clock the test moves. Two units, each a head and a
     tail; the second unit's head says, by the thread it runs on, whether heads run on the
-    runner's worker, and its tail whether tails do; the last thing run in a tick advances
-    the clock by what that way 'costs' (table below; from tick EVERY on, another table).
-    The probe ticks take the ways in turn (one thread, threads, split); after 3 x PROBE
-    ticks the cheapest is kept until the next measurement, EVERY ticks after the first.
-    Every head and tail runs exactly once per tick, in unit order within each thread, and
-    in the split way no tail starts before both heads are done."""
+    runner's worker, and its tail whether tails do; it then advances the clock by what
+    that way 'costs' (table below). The probe ticks take the ways in turn (one thread,
+    threads, split); after 3 x PROBE ticks the cheapest is kept. Every EVERY ticks the
+    kept way's recent median is compared with its measurement: the first check finds it
+    unchanged (no measuring), then the costs change (the kept way 3x slower), and the
+    next check measures again and keeps the new cheapest. Every head and tail runs
+    exactly once per tick, and in the split way no tail starts before both heads end."""
     import threading
 
     from servolink.runtime.run import concurrency
@@ -445,10 +446,11 @@ def test_a_parallel_layer_keeps_the_way_its_measurement_found_fastest():
                               ([lambda k: head(k, 0), lambda k: head(k, 1)],
                                [lambda k: tail(k, 0), lambda k: tail(k, 1)]),
                               clock=lambda: now[0])
+    probe, every = 3 * layer.PROBE, layer.EVERY
     ways = []
     try:
-        for k in range(layer.EVERY + 3 * layer.PROBE + 3):
-            if k == layer.EVERY:
+        for k in range(probe + 2 * every + probe + 5):
+            if k == probe + every + 5:  # after the first check
                 cost = {"one thread": 2.0, "threads": 1.0, "split": 3.0}
             layer(k)
             assert sorted(ran) == sorted((part, i, k) for part in ("head", "tail")
@@ -457,14 +459,13 @@ def test_a_parallel_layer_keeps_the_way_its_measurement_found_fastest():
                 assert [p for p, _i, _k in ran[-2:]] == ["tail", "tail"]
             ran.clear()
             ways.append(seen[-1])
-        probe = 3 * layer.PROBE
-        assert ways[:probe] == ["one thread", "threads", "split"] * layer.PROBE
-        assert set(ways[probe:layer.EVERY]) == {"split"}
-        assert ways[layer.EVERY:layer.EVERY + probe] == ["one thread", "threads", "split"] \
-            * layer.PROBE
-        assert set(ways[layer.EVERY + probe:]) == {"threads"}
+        in_turn = ["one thread", "threads", "split"] * layer.PROBE
+        assert ways[:probe] == in_turn
+        second = probe + 2 * every  # the check at the end of the second EVERY ticks kept
+        assert set(ways[probe:second]) == {"split"}  # the first check: no drift
+        assert ways[second:second + probe] == in_turn
+        assert set(ways[second + probe:]) == {"threads"}
         assert layer.measured == [{"one thread": 2.0, "threads": 3.0, "split": 1.0},
                                   {"one thread": 2.0, "threads": 1.0, "split": 3.0}]
     finally:
         runner.close()
-
