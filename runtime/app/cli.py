@@ -243,6 +243,7 @@ def _run_tuned(sim: Any, tune: tuple[str, int], token: str | None, steps: int | 
     a service manager it would land in the journal (docs/tuning-api.md, Security)."""
     from ..run.pacing import Runner
     from ..tuning.server import TuningServer
+    from . import span_record
 
     token, source = _tune_token(token, token_file)
     stats = _tick_stats(sim, keep_series)
@@ -251,7 +252,8 @@ def _run_tuned(sim: Any, tune: tuple[str, int], token: str | None, steps: int | 
     editor = _DashboardEditor(sim.model.file, host)
     try:
         server = TuningServer(sim, runner, host=host, port=port, token=token,
-                              more_routes=editor.add_routes).start()
+                              more_routes=editor.add_routes,
+                              recorder=span_record.SpanRecorder).start()
     except OSError as exc:
         raise GraphError(f"--tune {host}:{port}: cannot listen: {exc.strerror or exc}",
                          hint="choose another port, or 0 for any free one") from None

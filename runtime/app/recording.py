@@ -88,7 +88,7 @@ class Recording:
 def write_manifest(folder: str, graph: str, base_period: Fraction | float, ticks: int,
                    sources: dict[str, tuple[str, float, int, list]]) -> str:
     """recording.yaml for sources {path: (type, period, hits, [[port, kind], ...])};
-    return its path. (Also the tuning console's record button, runtime/tuning/record.py.)"""
+    return its path. (Also the tuning console's record button, runtime/app/span_record.py.)"""
     described = {}
     for path, (type_name, period, hits, ports) in sources.items():
         described[path] = {

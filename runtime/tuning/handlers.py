@@ -23,7 +23,6 @@ from ..run.scheduler import Simulator
 from .monitor import Monitor
 from .names import Names
 from .replies import ApiError, TooBig, json_reply, plain
-from .record import SpanRecorder
 from .save import save_tuned
 from .security import Gate, read_body
 
@@ -35,7 +34,7 @@ STATIC = Path(__file__).resolve().parent / "static"
 class Api:
     def __init__(self, sim: Simulator, runner: Runner, stats: TickStats, monitor: Monitor,
                  names: Names, gate: Gate, pool: concurrent.futures.Executor,
-                 recorder: SpanRecorder | None = None):
+                 recorder: Any = None):
         self.sim = sim
         self.model = sim.model
         self.runner = runner
@@ -300,7 +299,8 @@ class Api:
 
     # -- record -------------------------------------------------------------------
     async def post_record(self, request: web.Request) -> web.Response:
-        """The console's record button (record.py): start, then stop and write."""
+        """The console's record button (runtime/app/span_record.py): start, then stop
+        and write."""
         body = await read_body(request)
         shape = '{"action": "start", "format": "npz" | "csv" | "mcap", "images": [...]}' \
                 ' or {"action": "stop"}'

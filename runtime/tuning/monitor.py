@@ -64,7 +64,7 @@ class Monitor:
         self._watches: tuple[Watch, ...] = ()  # replaced whole: the tick reads it unlocked
         self._previews: tuple[PreviewSource, ...] = ()
         self._sources: dict[int, PreviewSource] = {}
-        self.recorder: Any = None  # record.SpanRecorder: the console's record button
+        self.recorder: Any = None  # app/span_record.SpanRecorder: the record button
 
     # -- the hook (scheduler thread) --------------------------------------------------
     def __call__(self, k: int, elapsed: float) -> None:

@@ -16,6 +16,7 @@ import asyncio
 import concurrent.futures
 import threading
 from collections.abc import Callable
+from typing import Any
 
 from aiohttp import web
 
@@ -24,7 +25,6 @@ from ..run.scheduler import Simulator
 from .handlers import Api
 from .monitor import Monitor
 from .names import Names
-from .record import SpanRecorder
 from .protocol import HEADER_TIMEOUT, MAX_CONNECTIONS, Limits, protocol_factory
 from .replies import plain
 from .security import MAX_BODY, Gate, add_security_headers
@@ -47,7 +47,8 @@ class TuningServer:
                  port: int = 8765, token: str | None = None,
                  require_token: bool | None = None, header_timeout: float = HEADER_TIMEOUT,
                  max_connections: int = MAX_CONNECTIONS, record_folder: str = RECORD_FOLDER,
-                 more_routes: Callable[[web.Application, Gate], None] | None = None):
+                 more_routes: Callable[[web.Application, Gate], None] | None = None,
+                 recorder: Callable[[Simulator, str], Any] | None = None):
         self.sim = sim
         # routes a higher layer adds behind the same gate (the graph editor at /edit,
         # runtime/app/cli.py): this layer does not import them
@@ -64,7 +65,9 @@ class TuningServer:
         self.stats = runner.stats
         self.monitor = Monitor(sim, self.stats)
         sim.monitor = self.monitor
-        self.monitor.recorder = SpanRecorder(sim, record_folder)
+        # the record button's recorder (runtime/app/span_record.py, which writes the app
+        # layer's formats): given by the caller; without one, /api/record says so
+        self.monitor.recorder = recorder(sim, record_folder) if recorder else None
         self._pool = concurrent.futures.ThreadPoolExecutor(8, "servolink-tune")
         self._encoder = concurrent.futures.ThreadPoolExecutor(2, "servolink-jpeg")
         names = Names(self.model)

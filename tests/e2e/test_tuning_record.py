@@ -12,6 +12,7 @@ import pytest
 
 pytest.importorskip("aiohttp")
 
+from servolink.runtime.app.span_record import SpanRecorder  # noqa: E402
 from servolink.runtime.build.compiler import compile_file  # noqa: E402
 from tests.e2e.test_tuning_server import TWO_GAINS, Live  # noqa: E402
 
@@ -20,8 +21,9 @@ from tests.e2e.test_tuning_server import TWO_GAINS, Live  # noqa: E402
 def live(tmp_path):
     graph = tmp_path / "two_gains.yaml"
     graph.write_text(TWO_GAINS)
-    session = Live(compile_file(str(graph)), start_paused=True)
-    session.server.monitor.recorder.folder = str(tmp_path / "records")
+    # the recorder `servolink run --tune` gives the server (runtime/app/cli.py)
+    session = Live(compile_file(str(graph)), start_paused=True, recorder=SpanRecorder,
+                   record_folder=str(tmp_path / "records"))
     session.graph = graph
     yield session
     session.runner.stop()

@@ -47,11 +47,11 @@ class Live:
     """A simulator, its runner on a thread and a tuning server on an ephemeral port."""
 
     def __init__(self, model, paced=True, token=None, require_token=None,
-                 start_paused=False):
+                 start_paused=False, **server_options):
         self.sim = Simulator(model)
         self.runner = Runner(self.sim, paced=paced, start_paused=start_paused)
         self.server = TuningServer(self.sim, self.runner, port=0, token=token,
-                                   require_token=require_token).start()
+                                   require_token=require_token, **server_options).start()
         self.base = f"http://127.0.0.1:{self.server.port}"
         self.secret = self.server.gate.secret  # what the page (or GET /api/secret) gives
         self.thread = threading.Thread(target=self.runner.run, daemon=True)

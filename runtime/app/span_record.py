@@ -26,9 +26,9 @@ from servolink.blocks.io.replay import (FRAME_PATTERN, TIMESTAMPS_HEADER, save_v
 
 from ..run.mcap_log import signal_descriptions
 from ..run.scheduler import Simulator, _keep
-from ..app.recording import SIGNALS, write_manifest
+from .recording import SIGNALS, write_manifest
 from ..run.signal_log import default_signals, write_log
-from .replies import ApiError
+from ..tuning.replies import ApiError
 
 FORMATS = ("npz", "csv", "mcap", "recording")
 MAX_IMAGE_FRAMES = 600  # per image signal (a minute at 10 Hz): the frames stay in memory
