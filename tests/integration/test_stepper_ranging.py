@@ -140,6 +140,8 @@ def test_the_board_profile_drives_the_papers_board_with_its_bytes(tmp_path):
 
 def test_the_study_writes_its_csv_and_png_and_its_readings_lie_in_the_bound(
         study, tmp_path, capsys):
+    pytest.importorskip("matplotlib", reason="the study draws its PNG with matplotlib "
+                                             "(the study extra)")
     assert study.main(["--out", str(tmp_path), "--distances", "0.2,2.0",
                        "--offsets", "0.02,0.15"]) == 0
     with open(tmp_path / "distance.csv") as f:

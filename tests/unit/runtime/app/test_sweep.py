@@ -421,11 +421,11 @@ def test_closing_the_pool_ends_a_worker_that_never_takes_its_sentinel():
     assert len(processes) == 2
     os.kill(processes[0].pid, signal.SIGSTOP)
     sw._close(executor, grace_s=0.5)
-    assert not any(p.is_alive() for p in processes)
-    # the other one ends by its sentinel, or is killed too when the stopped worker was
-    # the one holding the queue's lock (idle workers take turns holding it)
-    assert processes[0].exitcode == -signal.SIGKILL
-    assert processes[1].exitcode in (0, -signal.SIGKILL)
+    # gone and reaped: no /proc entry (not Process.is_alive(), which can say True for a
+    # child another thread of the pool has just reaped: its waitpid gets ECHILD). The
+    # other worker ends by its sentinel, or is killed too when the stopped one held the
+    # queue's lock (idle workers take turns holding it).
+    assert [p.pid for p in processes if os.path.exists(f"/proc/{p.pid}")] == []
 
 
 def test_a_pool_worker_killed_during_a_sweep_loses_no_run(tmp_path):
