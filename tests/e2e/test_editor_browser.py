@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from tests.e2e.test_dashboard_browser import _free_port, _open, _servolink
+from tests.e2e.test_dashboard_browser import _free_port, _open, _servolink, stop
 from tests.paths import REPO
 
 pytestmark = pytest.mark.browser
@@ -56,12 +56,7 @@ class EditorServer:
         return (self.graph.parent / "editor.log").read_text()
 
     def close(self) -> None:
-        self.process.terminate()
-        try:
-            self.process.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            self.process.kill()
-            self.process.wait()
+        stop(self.process)
         self.log.close()
 
 
