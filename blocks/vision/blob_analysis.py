@@ -6,6 +6,7 @@ from servolink.runtime.api.block import Block, In, Out
 from servolink.runtime.api.params import Param
 
 from ._buffers_and_checks import describe, reuse
+from ._coverage import unmixed_moments
 
 _EMPTY2 = np.zeros((0, 2))
 _EMPTY4 = np.zeros((0, 4), np.int32)
@@ -61,6 +62,15 @@ class BlobAnalysis(Block):
     This removes the binary mask's quantisation bias (~0.2 px rms on a 2.5 px radius
     disc) down to ~0.01 px. bbox and the ellipse statistics stay binary. A blob whose
     weights sum to 0 keeps its binary centroid and area.
+    Unmixed (input `image` connected: the colour image the mask came from, H x W x C or
+    H x W, not together with `weight`): the weights are each edge pixel's coverage by
+    local linear unmixing (blocks/vision/_coverage.py): pixels at least `edge_px` inside
+    the blob count 1, pixels within `edge_px` of it a = (p - b).(c - b) / |c - b|^2 in
+    [0, 1], c the blob's interior mean colour and b the mean of the surely-background
+    pixels within edge_px + background_px (edge_px 0: the binary centroid). Unlike a hue or chroma weight this does not
+    depend on the background's colour or on where the edge falls between pixel centres
+    (docs/vision-conventions.md, "Sub-pixel centroids": 0.006-0.015 px rms per view over
+    the accuracy study's clutter, against 0.015-0.033 px for the chroma weight).
 
     Implementation: 8-connectivity finds blobs by their outer contours
     (cv2.findContours, RETR_CCOMP) and takes exact pixel statistics on each blob's
@@ -72,7 +82,9 @@ class BlobAnalysis(Block):
 
     inputs = (In("mask", kind="image", doc="uint8 H x W mask, nonzero = object"),
               In("weight", kind="image", optional=True, default=None,
-                 doc="float32 H x W soft weight in [0, 1] for sub-pixel centroids"))
+                 doc="float32 H x W soft weight in [0, 1] for sub-pixel centroids"),
+              In("image", kind="image", optional=True, default=None,
+                 doc="the colour image the mask came from, for unmixed sub-pixel centroids"))
     outputs = (Out("count", kind="scalar", dtype="int", doc="number of blobs reported (int)"),
                Out("centroids", kind="array", initial=_EMPTY2, doc="M x 2 float64 [u, v] px"),
                Out("areas", kind="vector", initial=_EMPTY,
@@ -98,10 +110,15 @@ class BlobAnalysis(Block):
     connectivity = Param("int", 8, tunable=True, doc="4 or 8")
     edge_px = Param("int", 1, min=0, max=16, units="px", tunable=True,
                     doc="how far outside the mask weighted edge pixels count")
+    background_px = Param("int", 2, min=1, max=16, units="px", tunable=True,
+                          doc="unmixed: how far beyond the edge band the background is read")
     method = Param("choice", "auto", choices=("auto", "contours", "labels"),
                    doc="auto: contours for 8-connectivity, labels for 4 or very many blobs")
 
     def check(self):
+        if {"weight", "image"} <= self.connected:
+            raise self.error("inputs 'weight' and 'image' both give sub-pixel centroids",
+                             hint="connect one: image (unmixed coverage) or weight")
         if self.connectivity not in (4, 8):
             raise self.error(f"{self.connectivity} is not a connectivity", param="connectivity",
                              hint="give 4 or 8")
@@ -126,12 +143,14 @@ class BlobAnalysis(Block):
         self._shape = None
 
     # -- finding blobs ------------------------------------------------------------------
-    def output(self, mask, weight):
+    def output(self, mask, weight, image=None):
         if mask.shape != self._shape:
             self._new_shape(mask, weight)
-        if weight is not None and weight.shape != mask.shape:
-            raise self.error(f"input 'weight' is {describe(weight)}, the mask is "
-                             f"{mask.shape}: they must be the same size")
+        for name, value in (("weight", weight), ("image", image)):
+            if value is not None and (not isinstance(value, np.ndarray)
+                                      or value.shape[:2] != mask.shape):
+                raise self.error(f"input '{name}' is {describe(value)}, the mask is "
+                                 f"{mask.shape}: they must be the same size")
         found = None
         if self.connectivity == 8 and self.method != "labels":
             found = self._by_contours(mask)
@@ -142,7 +161,7 @@ class BlobAnalysis(Block):
         if len(found) > 1:
             self._sort(found)
         del found[self.max_blobs:]
-        return self._statistics(found, mask, weight)
+        return self._statistics(found, mask, weight, image)
 
     def _new_shape(self, mask, weight):
         if not isinstance(mask, np.ndarray) or mask.ndim != 2 or mask.dtype != np.uint8:
@@ -246,7 +265,7 @@ class BlobAnalysis(Block):
         return found
 
     # -- statistics ---------------------------------------------------------------------
-    def _statistics(self, found, mask, weight):
+    def _statistics(self, found, mask, weight, image):
         # Python lists, made arrays once at the end: cheaper than an item set per value
         cent, areas, major, minor, orient = [], [], [], [], []
         e = self.edge_px
@@ -263,7 +282,13 @@ class BlobAnalysis(Block):
             major.append(2 * sqrt(2 * (uu + vv + d)))
             minor.append(2 * sqrt(max(2 * (uu + vv - d), 0.0)))
             orient.append(-0.5 * math.atan2(2 * uv, uu - vv))
-            if weight is not None:
+            if image is not None and e:
+                mu = unmixed_moments(image, mask, (x, y, w, h), pix, self._ring,
+                                     self.background_px)
+                if mu[0] > 0:
+                    a = mu[0]
+                    cu, cv = mu[1] / a, mu[2] / a
+            elif weight is not None:
                 x0, y0 = max(x - e, 0), max(y - e, 0)
                 x1, y1 = min(x + w + e, cols), min(y + h + e, rows)
                 if e:

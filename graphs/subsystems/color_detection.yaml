@@ -2,9 +2,10 @@ servolink: 1
 name: color_detection
 description: >
   The thesis's Color Detection system (Fig. 3.6): BGR -> HSV, threshold red (two hue
-  bands, Table 3.2), closing then opening, blob analysis. The centroids weigh the partial
-  pixels at each blob's edge by their chroma (HSVThreshold's soft weight), which is what
-  keeps them unbiased to a few hundredths of a pixel on small, far objects.
+  bands, Table 3.2), closing then opening, blob analysis. The centroids weigh each blob's
+  edge pixels by their coverage, unmixed from the colour image between the blob's colour
+  and the background beside it (BlobAnalysis's image input), which keeps them within a
+  few thousandths of a pixel on small, far objects over any background.
 inputs: [image]
 outputs: [centroids, areas, count, bboxes, diameters_sq, mask]
 parameters:
@@ -15,14 +16,13 @@ parameters:
   min_area: 4
 blocks:
   hsv: {type: ColorConvert, params: {conversion: BGR2HSV}}
-  threshold: {type: HSVThreshold, params: {hue: $hue, sat: $sat, val: $val, soft_weight: true}}
+  threshold: {type: HSVThreshold, params: {hue: $hue, sat: $sat, val: $val}}
   clean: {type: Morphology, params: {ops: [close, open], kernel: $kernel, shape: rect}}
   blobs: {type: BlobAnalysis, params: {min_area: $min_area, max_blobs: 10}}
 links:
-  - image -> hsv.image
+  - image -> hsv.image, blobs.image
   - hsv.image -> threshold.image
   - threshold.mask -> clean.mask
-  - threshold.weight -> blobs.weight
   - clean.mask -> blobs.mask, mask
   - blobs.centroids -> centroids
   - blobs.areas -> areas

@@ -36,7 +36,7 @@ def test_registered_with_datasheets():
 
 def test_reference_feedthrough_by_hand():
     for name, ins in [("ColorConvert", {"image": "yes"}), ("Morphology", {"mask": "yes"}),
-                      ("BlobAnalysis", {"mask": "yes", "weight": "yes"})]:
+                      ("BlobAnalysis", {"mask": "yes", "weight": "yes", "image": "yes"})]:
         rows = reference_inputs(registry.get(name))
         assert "Default sample time: `inherit`." in block_reference(registry.get(name))
         assert {port: cells[1] for port, cells in rows.items()} == ins, name
@@ -693,3 +693,99 @@ def test_fit_label_shortcut_equals_the_measured_ink_everywhere():
                 origin = (int(rng.integers(-40, 360)), int(rng.integers(-40, 280)))
                 assert fit_label(text, origin, (240, 320, 3), scale, thickness) == \
                     fit_label_by_ink(text, origin, (240, 320, 3), scale, thickness)
+
+
+# -- unmixed centroids (BlobAnalysis's image input) ------------------------------------------
+def cluttered_backdrop(size, seed):
+    """Green on the left, blue on the right (the split near the disc), a vertical ramp and
+    a blurred grey texture: a background whose colour changes under the disc's edge."""
+    h, w = size
+    rng = np.random.default_rng(seed)
+    bg = np.empty((h, w, 3))
+    bg[:, : w // 2] = (40, 170, 40)
+    bg[:, w // 2:] = (190, 90, 40)
+    bg += np.linspace(-30, 30, h)[:, None, None]
+    texture = cv2.GaussianBlur(rng.normal(0, 14, size).astype(np.float32), (0, 0), 1.2)
+    return np.clip(bg + texture[..., None], 0, 255)
+
+
+def unmixed_and_chroma_errors(radius, sigma, phases, seed=3, size=(48, 48)):
+    """Per-frame u and v errors of the unmixed and the chroma-weighted centroid of a red
+    disc over cluttered_backdrop, the disc's centre at u = 23 + phase (the backdrop splits
+    at u = 24, so the edge crosses it) and a random v phase. The truth is (cx, cy):
+    render_disc's coverage centroid is the disc's centre."""
+    convert, threshold, morph, weighted, _ = red_chain()
+    unmixed = make_block("BlobAnalysis", connected=("mask", "image"))
+    for b in (convert, threshold, morph, weighted, unmixed):
+        b.check()
+        b.start()
+    rng = np.random.default_rng(seed)
+    err_u, err_c = [], []
+    for phase in phases:
+        cx, cy = 23 + phase, 22 + rng.random()
+        img = render_disc(cx, cy, radius, size=size, ball=(30, 30, 220),
+                          bg=cluttered_backdrop(size, seed), sigma=sigma, rng=rng)
+        mask, weight = threshold.output(convert.output(img))
+        clean = morph.output(mask)
+        cu = unmixed.output(clean, None, img)[1]
+        cw = weighted.output(clean, weight)[1]
+        assert len(cu) == len(cw) == 1
+        err_u.append(cu[0] - (cx, cy))
+        err_c.append(cw[0] - (cx, cy))
+    return np.array(err_u), np.array(err_c)
+
+
+@pytest.mark.parametrize("radius", [2.4, 6.0])
+def test_unmixed_centroid_does_not_swing_with_the_phase_over_clutter(radius):
+    phases = np.arange(10) / 10
+    err_u, err_c = unmixed_and_chroma_errors(radius, 0.0, phases)
+    assert np.abs(err_u).max() < 0.02                      # every phase, both axes
+    # the chroma weight over the same frames: its u error moves with the phase
+    assert np.ptp(err_c[:, 0]) > 3 * max(np.ptp(err_u[:, 0]), 0.01)
+
+
+def test_unmixed_centroid_with_sensor_noise():
+    err_u, err_c = unmixed_and_chroma_errors(2.4, 2.0, np.linspace(0, 1, 40, endpoint=False))
+    assert np.abs(err_u.mean(axis=0)).max() < 0.01          # bias
+    assert np.sqrt((err_u ** 2).mean()) < 0.02              # rms per axis
+    assert np.sqrt((err_c ** 2).mean()) > 2 * np.sqrt((err_u ** 2).mean())
+
+
+def test_unmixed_grey_image_other_blobs_and_edge_px_0():
+    # a dark disc on a lit grey ramp, one channel; a second blob 5 px to its right. The
+    # ramp (0.64 DN/px) biases the unmixed centroid a little: the background is read ~2.5 px
+    # outside each edge pixel, so each edge's blend is off by ~1.6 DN of the 160 DN contrast,
+    # in opposite directions on the two sides (~0.01 px here, about 0.02 at 1.25 DN/px).
+    size = (40, 48)
+    ramp = np.tile(np.linspace(150, 180, size[1]), (size[0], 1))[..., None].repeat(3, 2)
+    img = render_disc(17.3, 19.6, 4.0, size=size, ball=(20, 20, 20), bg=ramp)[..., 0]
+    img[16:24, 26:30] = 20
+    mask = ((img < 100) * 255).astype(np.uint8)
+    block = make_block("BlobAnalysis", connected=("mask", "image"))
+    out = simulate(block, [(mask, None, img)])[0]
+    assert out[0] == 2
+    np.testing.assert_allclose(out[1][0], [17.3, 19.6], atol=0.015)
+    np.testing.assert_allclose(out[1][1], [27.5, 19.5], atol=0.01)   # sharp edges
+    binary = simulate(make_block("BlobAnalysis", connected=("mask", "image"), edge_px=0),
+                      [(mask, None, img)])[0]
+    np.testing.assert_allclose(binary[1], blobs(mask)["centroids"])
+
+
+def test_unmixed_without_contrast_keeps_the_mask():
+    # object and background the same colour: no blend says anything, the mask decides
+    mask = np.zeros((12, 12), np.uint8)
+    mask[3:7, 4:9] = 255
+    img = np.full((12, 12, 3), 90, np.uint8)
+    out = simulate(make_block("BlobAnalysis", connected=("mask", "image")),
+                   [(mask, None, img)])[0]
+    np.testing.assert_allclose(out[1][0], [6.0, 4.5])
+    assert out[2][0] == 20.0
+
+
+def test_unmixed_input_errors():
+    block = make_block("BlobAnalysis", connected=("mask", "weight", "image"))
+    with pytest.raises(GraphError, match="'weight' and 'image' both"):
+        block.check()
+    block = make_block("BlobAnalysis", connected=("mask", "image"))
+    with pytest.raises(GraphError, match="input 'image' is a uint8 array of shape"):
+        simulate(block, [(np.zeros((8, 8), np.uint8), None, np.zeros((8, 9, 3), np.uint8))])
