@@ -739,16 +739,37 @@ def unmixed_and_chroma_errors(radius, sigma, phases, seed=3, size=(48, 48)):
 def test_unmixed_centroid_does_not_swing_with_the_phase_over_clutter(radius):
     phases = np.arange(10) / 10
     err_u, err_c = unmixed_and_chroma_errors(radius, 0.0, phases)
-    assert np.abs(err_u).max() < 0.02                      # every phase, both axes
+    assert np.abs(err_u).max() < 0.015                     # every phase, both axes
     # the chroma weight over the same frames: its u error moves with the phase
-    assert np.ptp(err_c[:, 0]) > 3 * max(np.ptp(err_u[:, 0]), 0.01)
+    assert np.ptp(err_c[:, 0]) > 10 * max(np.ptp(err_u[:, 0]), 0.005)
 
 
 def test_unmixed_centroid_with_sensor_noise():
     err_u, err_c = unmixed_and_chroma_errors(2.4, 2.0, np.linspace(0, 1, 40, endpoint=False))
     assert np.abs(err_u.mean(axis=0)).max() < 0.01          # bias
-    assert np.sqrt((err_u ** 2).mean()) < 0.02              # rms per axis
-    assert np.sqrt((err_c ** 2).mean()) > 2 * np.sqrt((err_u ** 2).mean())
+    assert np.sqrt((err_u ** 2).mean()) < 0.012             # rms per axis
+    assert np.sqrt((err_c ** 2).mean()) > 5 * np.sqrt((err_u ** 2).mean())
+
+
+@pytest.mark.parametrize("bg", [(40, 170, 40), (128, 128, 128)])
+def test_unmixed_centroid_of_a_small_disc_at_every_phase(bg):
+    # A 2.4 px disc (the thesis ball at 2.3 m): the opening leaves nearly covered pixels
+    # out of the mask, and a covered part's centre is not its pixel's centre; both would
+    # show as errors of up to 0.05 and 0.009 px that change with the phase. The truth is
+    # the disc's centre (render_disc's own sampling and rounding: under 0.003 px).
+    convert, threshold, morph, _, _ = red_chain()
+    unmixed = make_block("BlobAnalysis", connected=("mask", "image"))
+    for b in (convert, threshold, morph, unmixed):
+        b.check()
+        b.start()
+    errors = []
+    for pu in np.arange(10) / 10:
+        for pv in np.arange(10) / 10:
+            img = render_disc(20 + pu, 20 + pv, 2.4, ball=(30, 30, 220), bg=bg)
+            mask, _ = threshold.output(convert.output(img))
+            errors.append(unmixed.output(morph.output(mask), None, img)[1][0]
+                          - (20 + pu, 20 + pv))
+    assert np.abs(errors).max() < 0.006
 
 
 def test_unmixed_grey_image_other_blobs_and_edge_px_0():
