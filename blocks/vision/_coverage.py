@@ -21,85 +21,162 @@ MIN_CONTRAST_DN = 12.0
 FULL = 0.9  # a pixel this covered belongs to the object even where the mask left it out
 
 
-def unmixed_moments(image: np.ndarray, mask: np.ndarray, box: tuple[int, int, int, int],
-                    own: np.ndarray, ring: np.ndarray, background_px: int):
-    """(m00, m10, m01) of the blob's coverage, in image pixel coordinates.
+def unmixed_moments(image: np.ndarray, mask: np.ndarray, blobs, ring: np.ndarray,
+                    background_px: int, scratch: Scratch) -> list[tuple[float, float, float]]:
+    """(m00, m10, m01) of each blob's coverage, in image pixel coordinates.
 
-    image: H x W or H x W x C; mask: the H x W mask of all blobs; box: the blob's
-    [x, y, w, h]; own: its h x w pixels (nonzero = the blob's); ring: the (2 e + 1) square
-    kernel of the edge band (e = edge_px). Pixels at least e inside the blob count 1; the
-    pixels within e of it, and within e of any pixel found nearly covered (FULL) next to
-    it (a cleaning of the mask, such as an opening, can leave covered pixels out of a small
-    blob), are unmixed, other blobs' pixels excluded. The background of each is the mean
-    of the surely-background pixels (no blob or covered pixel within e) within
-    e + background_px of it."""
-    x, y, w, h = box
+    image: H x W or H x W x C; mask: the H x W mask of all blobs; blobs: (x, y, w, h,
+    pixels) per blob, pixels its h x w box with the blob's own pixels nonzero; ring: the
+    (2 e + 1) square kernel of the edge band (e = edge_px). Pixels at least e inside a
+    blob count 1; the pixels within e of it, and within e of any pixel found nearly covered
+    (FULL) next to it (a cleaning of the mask, such as an opening, can leave covered
+    pixels out of a small blob), are unmixed, other blobs' pixels excluded. The
+    background of each is the mean of the surely-background pixels (no blob or covered
+    pixel within e) within e + background_px of it.
+
+    Each blob's colours are first projected on one direction, its colour minus its
+    surroundings' mean: (p - b).d / (c - b).d is a exactly, for any background b, when
+    p = a c + (1 - a) b, so the unmixing is scalar. The blobs' neighbourhoods are laid
+    side by side in one atlas image, gaps between them, and the work is a fixed number of
+    whole-array OpenCV operations however many blobs there are (per blob, or per pixel in
+    numpy, Python's overhead costs several times more)."""
     e = ring.shape[0] // 2
     reach = e + background_px
     pad = 2 * e + reach + 1
+    gap = reach + 1  # no window reaches across it into the next neighbourhood
     rows, cols = mask.shape
-    x0, y0 = max(x - pad, 0), max(y - pad, 0)
-    x1, y1 = min(x + w + pad, cols), min(y + h + pad, rows)
-    blob = (cv2.copyMakeBorder(own, y - y0, y1 - y - h, x - x0, x1 - x - w,
-                               cv2.BORDER_CONSTANT, value=0) != 0).view(np.uint8)
-    others = (mask[y0:y1, x0:x1] != 0) & (blob == 0)
-    inner = cv2.erode(blob, ring, borderType=cv2.BORDER_CONSTANT, borderValue=0)
-    if not inner.any():
-        inner = blob
-    pixels = image[y0:y1, x0:x1].astype(np.float32)
-    if pixels.ndim == 2:
-        pixels = pixels[..., None]
-    colour = pixels[inner != 0].mean(axis=0)
+    boxes = [(max(x - pad, 0), max(y - pad, 0), min(x + w + pad, cols), min(y + h + pad, rows))
+             for x, y, w, h, _pix in blobs]
+    starts = np.cumsum([gap] + [x1 - x0 + gap for x0, _y0, x1, _y1 in boxes])[:-1]
+    shape = (max(y1 - y0 for _x0, y0, _x1, y1 in boxes), int(starts[-1]) + boxes[-1][2]
+             - boxes[-1][0] + gap)
+    channels = 1 if image.ndim == 2 else image.shape[2]
+    scratch.reset(shape, channels, image.dtype)
+    pixels = scratch.take(shape + (channels,), image.dtype)
+    taken, own, valid, flat = (scratch.take(shape, np.uint8) for _ in range(4))
+    rois = []
+    for (x0, y0, x1, y1), (x, y, w, h, pix), s in zip(boxes, blobs, starts):
+        roi = np.s_[:y1 - y0, s:s + x1 - x0]
+        pixels[roi] = image[y0:y1, x0:x1].reshape(y1 - y0, x1 - x0, channels)
+        taken[roi] = mask[y0:y1, x0:x1]
+        own[y - y0:y - y0 + h, s + x - x0:s + x - x0 + w] = pix
+        valid[roi] = 1
+        rois.append(roi)
+    cv2.threshold(own, 0, 1, cv2.THRESH_BINARY, dst=own)
+    cv2.threshold(taken, 0, 1, cv2.THRESH_BINARY, dst=taken)
+    others = cv2.subtract(taken, own)
+    inner = cv2.erode(own, ring, borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    backdrop = cv2.bitwise_and(cv2.subtract(1, cv2.dilate(taken, ring)), valid)
 
-    near = cv2.dilate(blob, ring)
-    covered = _unmixed(pixels, colour, blob | others.view(np.uint8), ring, reach, blob)
+    # Per blob: the direction, the projected image and the projected object colour.
+    colours = scratch.take(shape + (channels,), np.float32)
+    np.copyto(colours, pixels)
+    seen, target = scratch.take(shape, np.float32), scratch.take(shape, np.float32)
+    flat[...] = 1  # where no unmixing (no contrast): the mask decides
+    for roi in rois:
+        if not cv2.countNonZero(inner[roi]):
+            inner[roi] = own[roi]  # too small to have an interior: its pixels count 1
+        patch = pixels[roi]
+        colour = np.array(cv2.mean(patch, mask=inner[roi])[:channels])
+        direction = colour - np.array(cv2.mean(patch, mask=backdrop[roi])[:channels])
+        span = float(np.sqrt(direction @ direction))
+        if span < MIN_CONTRAST_DN or not cv2.countNonZero(backdrop[roi]):
+            continue
+        direction /= span
+        seen[roi] = cv2.transform(colours[roi], direction[None].astype(np.float32)) \
+            .reshape(seen[roi].shape)
+        target[roi] = float(colour @ direction)
+        flat[roi] = 0
+
+    band = cv2.subtract(cv2.subtract(cv2.dilate(own, ring), inner), others)
+    covered = _unmixed(seen, target, backdrop, flat, own, reach)
     # Nearly covered pixels just outside the mask widen the band and leave the background
     # (above noise's reach: 2 DN gives an uncovered pixel a ~ 0.01).
-    grown = blob | ((covered > FULL) & (near != 0) & ~others).view(np.uint8)
-    if (grown != blob).any():
-        covered = _unmixed(pixels, colour, grown | others.view(np.uint8), ring, reach, blob)
-    band = cv2.dilate(grown, ring)
-    band[others] = 0
-    covered[inner != 0] = 1.0
-    covered[band == 0] = 0.0
-    mo = cv2.moments(covered)
-    a = mo["m00"]
-    du, dv = _inside_shift(covered)
-    return a, mo["m10"] + du + x0 * a, mo["m01"] + dv + y0 * a
+    full = cv2.bitwise_and(cv2.compare(covered, FULL, cv2.CMP_GT), cv2.compare(own, 0, cv2.CMP_EQ))
+    full = cv2.bitwise_and(full, band * 255)
+    if cv2.countNonZero(full):
+        grown = cv2.bitwise_or(own, cv2.threshold(full, 0, 1, cv2.THRESH_BINARY)[1])
+        backdrop = cv2.bitwise_and(cv2.subtract(1, cv2.dilate(cv2.bitwise_or(taken, grown),
+                                                               ring)), valid)
+        band = cv2.subtract(cv2.subtract(cv2.dilate(grown, ring), inner), others)
+        covered = _unmixed(seen, target, backdrop, flat, own, reach)
+    # The sums below run on the scratch's aligned arrays: OpenCV's reductions of a slice
+    # otherwise change in the last bits with where Python's allocator put the array.
+    weight, du, dv = (scratch.take(shape, np.float32) for _ in range(3))
+    cv2.max(cv2.multiply(covered, band.astype(np.float32)), inner.astype(np.float32), weight)
+
+    # A covered part's centre is (1 - a) / 2 inside its pixel's, up the coverage gradient
+    # (a straight edge's strip); the pixel's centre would leave a bias that swings with
+    # the edge's phase (up to 0.009 px on a disc of 2.4 px radius, 0.002 with this).
+    gu = cv2.Sobel(weight, cv2.CV_32F, 1, 0, ksize=1)
+    gv = cv2.Sobel(weight, cv2.CV_32F, 0, 1, ksize=1)
+    # in numpy: OpenCV's vectorised magnitude and scaled divide round differently from
+    # their scalar remainders, which would make the result depend on alignment again
+    k = weight * (1.0 - weight) * 0.5 / np.maximum(np.sqrt(gu * gu + gv * gv), 1e-12)
+    cv2.multiply(k, gu, du)
+    cv2.multiply(k, gv, dv)
+    out = []
+    for roi, (x0, y0, _x1, _y1) in zip(rois, boxes):
+        mo = cv2.moments(weight[roi])
+        m00 = mo["m00"]
+        out.append((m00, mo["m10"] + cv2.sumElems(du[roi])[0] + x0 * m00,
+                    mo["m01"] + cv2.sumElems(dv[roi])[0] + y0 * m00))
+    return out
 
 
-def _inside_shift(covered):
-    """sum(a d) over the partly covered pixels, d the offset of the covered part's centre
-    from the pixel's: (1 - a) / 2 toward the inside (up the coverage gradient), the
-    centre of a strip of width a cut by a straight edge. Weighing pixel centres instead
-    leaves a bias that swings with the edge's sub-pixel phase (up to 0.009 px on a disc of
-    2.4 px radius, 0.002 px with the shift)."""
-    gu = cv2.Sobel(covered, cv2.CV_32F, 1, 0)
-    gv = cv2.Sobel(covered, cv2.CV_32F, 0, 1)
-    norm = np.hypot(gu, gv)
-    part = (covered > 0.0) & (covered < 1.0) & (norm > 0.0)
-    a = covered[part]
-    k = a * (1.0 - a) / (2.0 * norm[part])
-    return float((k * gu[part]).sum()), float((k * gv[part]).sum())
+class Scratch:
+    """One block's working arrays, carved from a buffer it keeps: each starts on a 64-byte
+    boundary, as OpenCV's own allocations do. Its vectorised loops split an array into
+    aligned blocks and a remainder whose float results can differ in the last bit, so the
+    same pixels must always sit at the same alignment for the result to be reproducible
+    (threads or not, run to run); and allocating a dozen arrays a call costs more than
+    the work on a small blob."""
+
+    ARRAYS = 11  # what unmixed_moments takes, for the size below
+
+    def __init__(self):
+        self._buffer = np.zeros(0, np.uint8)
+        self._base = self._next = 0
+
+    def reset(self, shape, channels: int, dtype) -> None:
+        area = int(shape[0]) * int(shape[1])
+        # the image's and its float copy's channels, four masks, five float planes
+        need = area * (channels * (np.dtype(dtype).itemsize + 4) + 4 + 4 * 5) \
+            + 64 * (self.ARRAYS + 1)
+        if self._buffer.size < need:
+            self._buffer = np.zeros(2 * need, np.uint8)
+            self._base = -self._buffer.__array_interface__["data"][0] % 64
+        self._next = self._base
+
+    def take(self, shape, dtype) -> np.ndarray:
+        """A zeroed array of this shape, aligned."""
+        dtype = np.dtype(dtype)
+        size = dtype.itemsize
+        for n in shape:
+            size *= n
+        start = self._next
+        self._next = start + (size + 63) // 64 * 64
+        out = self._buffer[start:start + size].view(dtype).reshape(shape)
+        out[...] = 0
+        return out
 
 
-def _unmixed(pixels, colour, taken, ring, reach, blob):
-    """Each pixel's coverage a in [0, 1] against the mean of the pixels within `reach`
-    that are more than e from every `taken` pixel; the mask's value where that says
-    nothing (no such pixel, or too little contrast)."""
-    backdrop = (1 - cv2.dilate(taken, ring)).astype(np.float32)
+def _unmixed(seen, target, backdrop, flat, own, reach):
+    """Coverage in [0, 1] of every pixel: its projected colour between the mean of the
+    backdrop pixels within `reach` and the object's; the mask's value where there is no
+    backdrop pixel near, too little contrast, or no unmixing (flat)."""
     side = (2 * reach + 1, 2 * reach + 1)
-    count = cv2.boxFilter(backdrop, -1, side, normalize=False,
+    near = backdrop.astype(np.float32)
+    count = cv2.boxFilter(near, -1, side, normalize=False, borderType=cv2.BORDER_CONSTANT)
+    total = cv2.boxFilter(cv2.multiply(seen, near), -1, side, normalize=False,
                           borderType=cv2.BORDER_CONSTANT)
-    total = cv2.boxFilter(pixels * backdrop[..., None], -1, side, normalize=False,
-                          borderType=cv2.BORDER_CONSTANT)
-    if total.ndim == 2:
-        total = total[..., None]
-    behind = total / np.maximum(count, 1.0)[..., None]
-    towards = colour - behind
-    contrast = np.einsum("ijk,ijk->ij", towards, towards)
-    covered = np.einsum("ijk,ijk->ij", pixels - behind, towards) / np.maximum(contrast, 1e-9)
-    np.clip(covered, 0.0, 1.0, out=covered)
-    unsure = (count < 0.5) | (contrast < MIN_CONTRAST_DN ** 2)
-    covered[unsure] = blob[unsure]
-    return covered.astype(np.float32)
+    behind = cv2.divide(total, cv2.max(count, 1.0))
+    contrast = cv2.subtract(target, behind)
+    covered = cv2.divide(cv2.subtract(seen, behind), cv2.max(contrast, 1e-6))
+    covered = cv2.min(cv2.max(covered, 0.0), 1.0)
+    unsure = cv2.bitwise_or(cv2.bitwise_or(cv2.compare(count, 0.5, cv2.CMP_LT),
+                                           cv2.compare(contrast, MIN_CONTRAST_DN, cv2.CMP_LT)),
+                            flat * 255)
+    fallback = own.astype(np.float32)
+    cv2.copyTo(fallback, unsure, covered)
+    return covered

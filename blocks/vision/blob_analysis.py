@@ -6,7 +6,7 @@ from servolink.runtime.api.block import Block, In, Out
 from servolink.runtime.api.params import Param
 
 from ._buffers_and_checks import describe, reuse
-from ._coverage import unmixed_moments
+from ._coverage import Scratch, unmixed_moments
 
 _EMPTY2 = np.zeros((0, 2))
 _EMPTY4 = np.zeros((0, 4), np.int32)
@@ -67,9 +67,11 @@ class BlobAnalysis(Block):
     local linear unmixing (blocks/vision/_coverage.py): pixels at least `edge_px` inside
     the blob count 1, pixels within `edge_px` of it a = (p - b).(c - b) / |c - b|^2 in
     [0, 1], c the blob's interior mean colour and b the mean of the surely-background
-    pixels within edge_px + background_px (edge_px 0: the binary centroid). Unlike a hue or chroma weight this does not
-    depend on the background's colour or on where the edge falls between pixel centres
-    (docs/vision-conventions.md, "Sub-pixel centroids": 0.006-0.015 px rms per view over
+    pixels within edge_px + background_px (edge_px 0: the binary centroid); nearly
+    covered pixels next to the mask join the blob, and a partly covered pixel counts at
+    the centre of its covered part. Unlike a hue or chroma weight this does not depend on
+    the background's colour or on where the edge falls between pixel centres
+    (docs/vision-conventions.md, "Sub-pixel centroids": 0.007-0.014 px rms per view over
     the accuracy study's clutter, against 0.015-0.033 px for the chroma weight).
 
     Implementation: 8-connectivity finds blobs by their outer contours
@@ -139,6 +141,7 @@ class BlobAnalysis(Block):
 
     def start(self):
         self._derive()
+        self._scratch = Scratch()
         self._labels = None
         self._shape = None
 
@@ -271,7 +274,10 @@ class BlobAnalysis(Block):
         e = self.edge_px
         rows, cols = mask.shape
         sqrt = math.sqrt
-        for x, y, w, h, _area, pix in found:
+        unmixed = unmixed_moments(image, mask, [(x, y, w, h, pix) for x, y, w, h, _a, pix
+                                                in found], self._ring, self.background_px,
+                                  self._scratch) if image is not None and e else None
+        for n, (x, y, w, h, _area, pix) in enumerate(found):
             mo = cv2.moments(pix, True)
             a = mo["m00"]
             cu, cv = x + mo["m10"] / a, y + mo["m01"] / a
@@ -282,9 +288,8 @@ class BlobAnalysis(Block):
             major.append(2 * sqrt(2 * (uu + vv + d)))
             minor.append(2 * sqrt(max(2 * (uu + vv - d), 0.0)))
             orient.append(-0.5 * math.atan2(2 * uv, uu - vv))
-            if image is not None and e:
-                mu = unmixed_moments(image, mask, (x, y, w, h), pix, self._ring,
-                                     self.background_px)
+            if unmixed is not None:
+                mu = unmixed[n]
                 if mu[0] > 0:
                     a = mu[0]
                     cu, cv = mu[1] / a, mu[2] / a
