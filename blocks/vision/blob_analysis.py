@@ -71,7 +71,7 @@ class BlobAnalysis(Block):
     covered pixels next to the mask join the blob, and a partly covered pixel counts at
     the centre of its covered part. Unlike a hue or chroma weight this does not depend on
     the background's colour or on where the edge falls between pixel centres
-    (docs/vision-conventions.md, "Sub-pixel centroids": 0.007-0.014 px rms per view over
+    (docs/vision-conventions.md, "Sub-pixel centroids": 0.003-0.012 px rms per view over
     the accuracy study's clutter, against 0.015-0.033 px for the chroma weight).
 
     Implementation: 8-connectivity finds blobs by their outer contours
@@ -112,7 +112,7 @@ class BlobAnalysis(Block):
     connectivity = Param("int", 8, tunable=True, doc="4 or 8")
     edge_px = Param("int", 1, min=0, max=16, units="px", tunable=True,
                     doc="how far outside the mask weighted edge pixels count")
-    background_px = Param("int", 2, min=1, max=16, units="px", tunable=True,
+    background_px = Param("int", 1, min=1, max=16, units="px", tunable=True,
                           doc="unmixed: how far beyond the edge band the background is read")
     method = Param("choice", "auto", choices=("auto", "contours", "labels"),
                    doc="auto: contours for 8-connectivity, labels for 4 or very many blobs")
