@@ -36,6 +36,7 @@ Z = 1.9 cm, jittered placements, clutter and noise) five ways:
     python benchmarks/calibration_study.py [--out out/calibration] [--placements N]
         [--frames F] [--views V] [--calib-resolution 640x480]
         [--resolutions 320x240,640x480] [--jobs J] [--quick] [--isolate | --phase]
+        [--centroids unmixed|weighted|binary]
 
 --isolate runs, instead, the ideal rig and each imperfection alone (and two controls of the
 right view's sub-pixel sampling phase: a yaw of exactly 5 px, a 0.5 px vertical offset),
@@ -44,6 +45,10 @@ the paired difference from ideal (benchmarks/README.md: which one makes the gap)
 --phase runs the ideal and the imperfect rig (true file) at the depths whose disparity is
 6.0, 6.1, ... 6.9 and 14.0 ... 14.9 px: the depth error against the disparity's
 fractional part, the two views' relative sub-pixel phase.
+
+Every variant detects with `--centroids` (default unmixed: the color_detection subsystem's
+`centroids` parameter, set on both cameras; weighted is what the thesis graph ships),
+so that the variants differ in the rig and the localisation only.
 
 Writes calibration_study.csv (one row per variant, resolution and depth: mean / std / max
 depth error in % of the true X, mean |y|, |z| error in mm, found %), calibration.csv
@@ -75,6 +80,12 @@ UNCALIBRATED_TOL_PX = 6.0
 RIG_SETS = {"rig.focal_ratio_right": FOCAL_RATIO, "rig.yaw_deg": YAW_DEG,
             "rig.vertical_offset_px": VERTICAL_OFFSET_PX}
 VARIANTS = ("ideal", "uncalibrated", "calibrated", "calibrated_rectified", "true_file")
+CENTROIDS = ("unmixed", "weighted", "binary")  # color_detection's `centroids` choices
+
+
+def detection_sets(centroids: str) -> dict:
+    """--set overrides that make both cameras' colour detection use `centroids`."""
+    return {f"{camera}.centroids": centroids for camera in ("detect_left", "detect_right")}
 BOARD = (9, 6, 0.025)
 COLUMNS = ("variant", "resolution", "x_cm", "placements", "found_pct", "err_x_pct_mean",
            "err_x_pct_std", "err_x_pct_max", "err_x_mm_mean", "err_y_mm_mean",
@@ -124,7 +135,7 @@ PHASE_DISPARITIES_PX = tuple(round(base + k / 10, 1) for base in (6.0, 14.0)
 
 
 def isolate(out, placements=30, frames=3, seeds=(1, 2, 3), jobs=1, resolution="320x240",
-            rigs=None, depths=None):
+            rigs=None, depths=None, centroids="unmixed"):
     """The ideal rig and each of `rigs` (default: isolation_rigs() and all three) with
     its true StereoModel as the file (no calibration error), the same placements and
     seeds, at `depths` (default the depth sweep's). Returns (names, {(name, seed, x_cm):
@@ -135,7 +146,7 @@ def isolate(out, placements=30, frames=3, seeds=(1, 2, 3), jobs=1, resolution="3
     rigs = {"ideal": {}} | rigs
     errors = {}
     for name, rig in rigs.items():
-        sets = dict(rig)
+        sets = dict(rig) | detection_sets(centroids)
         if rig:
             path = os.path.abspath(os.path.join(out, f"{name}_truth.yaml"))
             imperfect_rig(resolution, rig).stereo_model().write(path)
@@ -308,7 +319,7 @@ def calibration_row(resolution, method, n, rms, model, truth):
 
 
 def run(out, placements=30, frames=3, views=80, resolutions=("320x240",), jobs=1, seed=1,
-        plots=True, progress=None, calib_resolution="640x480"):
+        plots=True, progress=None, calib_resolution="640x480", centroids="unmixed"):
     os.makedirs(out, exist_ok=True)
     rows, cal_rows = [], []
     cw, ch = acc.RESOLUTIONS[calib_resolution]
@@ -338,7 +349,8 @@ def run(out, placements=30, frames=3, views=80, resolutions=("320x240",), jobs=1
             result = acc.run_study(os.path.join(out, f"{variant}_{res}"), placements, frames,
                                    resolutions=(res,), jobs=jobs, seed=seed, plots=False,
                                    progress=progress, experiments={"depth"},
-                                   sets=sets[variant], graph=graphs.get(variant, acc.THESIS))
+                                   sets=sets[variant] | detection_sets(centroids),
+                                   graph=graphs.get(variant, acc.THESIS))
             for r in result["figures"]["fig4_6_depth"]:
                 rows.append({"variant": variant, "resolution": res, "x_cm": r["x_cm"],
                              "placements": r["placements"], "found_pct": r["found_pct"],
@@ -527,6 +539,8 @@ def main(argv=None) -> int:
     ap.add_argument("--isolate", action="store_true",
                     help="instead: each imperfection alone with its true file, against "
                          "ideal, seeds 1-3 (the first resolution)")
+    ap.add_argument("--centroids", choices=CENTROIDS, default="unmixed",
+                    help="the colour detection's sub-pixel centroids in every variant")
     ap.add_argument("--phase", action="store_true",
                     help="instead: ideal and the imperfect rig (true file) at the depths of "
                          "disparities 6.0-6.9 and 14.0-14.9 px, seed --seed")
@@ -543,7 +557,8 @@ def main(argv=None) -> int:
         phase = {"rigs": {"all": RIG_SETS}, "seeds": (args.seed,),
                  "depths": phase_depths(PHASE_DISPARITIES_PX, resolutions[0])}
         names, errors = isolate(args.out, placements, frames, jobs=args.jobs,
-                                resolution=resolutions[0], **(phase if args.phase else {}))
+                                resolution=resolutions[0], centroids=args.centroids,
+                                **(phase if args.phase else {}))
         print(format_isolation(names, errors))
         if args.phase:
             print("disparities (px) of those depths, nearest first: "
@@ -552,7 +567,8 @@ def main(argv=None) -> int:
         return 0
     rows, cal_rows, written = run(args.out, placements, frames, views, resolutions,
                                   args.jobs, args.seed, plots=not args.no_plots,
-                                  calib_resolution=args.calib_resolution)
+                                  calib_resolution=args.calib_resolution,
+                                  centroids=args.centroids)
     print(format_table(rows, cal_rows))
     print(f"\n{time.perf_counter() - start:.0f} s; CSV files in {args.out}/"
           + (f"; plot {os.path.basename(written[0])}" if written else ""))

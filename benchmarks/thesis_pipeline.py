@@ -27,11 +27,11 @@ changes), as the compile is left out.
 * A1  servolink, "same operations, same threads": benchmarks/thesis_pipeline.yaml (the
       thesis graph with its rig replaced by FramePlayer, below, and its file sinks
       removed) with the color_detection subsystems set to do what B does
-      (blobs.edge_px 0: binary centroids, no unmixing; blobs.method labels, i.e.
+      (threshold.soft_weight false, blobs.method labels, i.e.
       connectedComponentsWithStats), Simulator(threads=1), cv2.setNumThreads(1).
       overhead = t(A1) / t(B) - 1: the engine and its blocks against plain code.
 * A2  servolink "as shipped": the same graph file with the shipped subsystem (contour
-      blobs, unmixed sub-pixel centroids) and the graph's own `threads: 2` (the
+      blobs, soft-weighted sub-pixel centroids) and the graph's own `threads: 2` (the
       two cameras' branches on a thread pool). cv2.setNumThreads(1) here too: the only
       parallelism is servolink's two branch threads, no OpenCV worker threads, so the
       comparison with single-threaded B is the engine's concurrency plus its blob path.
@@ -253,7 +253,7 @@ def handwritten(frames, scene: dict, resolution):
 # --------------------------------------------------------------- side A: servolink
 
 A1_SETS = {f"{cam}/{name}": value for cam in ("detect_left", "detect_right")
-           for name, value in (("blobs.edge_px", 0), ("blobs.method", "labels"))}
+           for name, value in (("threshold.soft_weight", False), ("blobs.method", "labels"))}
 LOGGED = ["detect_left/blobs.centroids", "detect_right/blobs.centroids", "localize.xyz"]
 
 

@@ -8,6 +8,7 @@ from servolink.runtime.api.params import Param
 from ._buffers_and_checks import describe, reuse
 from ._coverage import Scratch, unmixed_moments
 
+_CENTROIDS = ("auto", "binary", "weighted", "unmixed")
 _EMPTY2 = np.zeros((0, 2))
 _EMPTY4 = np.zeros((0, 4), np.int32)
 _EMPTY = np.zeros(0)
@@ -62,8 +63,8 @@ class BlobAnalysis(Block):
     This removes the binary mask's quantisation bias (~0.2 px rms on a 2.5 px radius
     disc) down to ~0.01 px. bbox and the ellipse statistics stay binary. A blob whose
     weights sum to 0 keeps its binary centroid and area.
-    Unmixed (input `image` connected: the colour image the mask came from, H x W x C or
-    H x W, not together with `weight`): the weights are each edge pixel's coverage by
+    Unmixed (input `image`: the colour image the mask came from, H x W x C or H x W):
+    the weights are each edge pixel's coverage by
     local linear unmixing (blocks/vision/_coverage.py): pixels at least `edge_px` inside
     the blob count 1, pixels within `edge_px` of it a = (p - b).(c - b) / |c - b|^2 in
     [0, 1], c the blob's interior mean colour and b the mean of the surely-background
@@ -72,7 +73,12 @@ class BlobAnalysis(Block):
     the centre of its covered part. Unlike a hue or chroma weight this does not depend on
     the background's colour or on where the edge falls between pixel centres
     (docs/vision-conventions.md, "Sub-pixel centroids": 0.003-0.012 px rms per view over
-    the accuracy study's clutter, against 0.015-0.033 px for the chroma weight).
+    the accuracy study's clutter, against 0.015-0.033 px for the chroma weight), at about
+    5 x the binary path's cost (0.5 ms a view for the thesis's five balls at 320x240,
+    3.4 ms at 1920x1080).
+    `centroids` chooses: binary, weighted (needs `weight`), unmixed (needs `image`), or
+    auto: unmixed when `image` is connected, else weighted when a weight arrives, else
+    binary. A weighted or unmixed choice whose input is None at run time is binary.
 
     Implementation: 8-connectivity finds blobs by their outer contours
     (cv2.findContours, RETR_CCOMP) and takes exact pixel statistics on each blob's
@@ -114,13 +120,26 @@ class BlobAnalysis(Block):
                     doc="how far outside the mask weighted edge pixels count")
     background_px = Param("int", 1, min=1, max=16, units="px", tunable=True,
                           doc="unmixed: how far beyond the edge band the background is read")
+    centroids = Param("choice", "auto", choices=_CENTROIDS, tunable=True,
+                      doc="binary, weighted (input weight), unmixed (input image), or auto: "
+                          "unmixed if image is connected, else weighted if given")
     method = Param("choice", "auto", choices=("auto", "contours", "labels"),
                    doc="auto: contours for 8-connectivity, labels for 4 or very many blobs")
 
+    def configure(self):
+        self._check_centroid_inputs()
+
+    def _check_centroid_inputs(self):
+        for choice, port in (("weighted", "weight"), ("unmixed", "image")):
+            if self.centroids == choice and port not in self.connected:
+                raise self.error(f"centroids: {choice} needs input '{port}', which is not "
+                                 f"connected", param="centroids",
+                                 hint=f"connect {port}, or choose "
+                                      f"{' or '.join(c for c in _CENTROIDS if c != choice)}")
+
     def check(self):
-        if {"weight", "image"} <= self.connected:
-            raise self.error("inputs 'weight' and 'image' both give sub-pixel centroids",
-                             hint="connect one: image (unmixed coverage) or weight")
+        if self.connected:  # a running block's tuning; at construction configure() checks
+            self._check_centroid_inputs()
         if self.connectivity not in (4, 8):
             raise self.error(f"{self.connectivity} is not a connectivity", param="connectivity",
                              hint="give 4 or 8")
@@ -274,9 +293,15 @@ class BlobAnalysis(Block):
         e = self.edge_px
         rows, cols = mask.shape
         sqrt = math.sqrt
+        way = self.centroids
+        if way == "auto":
+            way = "unmixed" if "image" in self.connected else "weighted"
+        if way != "weighted":
+            weight = None
         unmixed = unmixed_moments(image, mask, [(x, y, w, h, pix) for x, y, w, h, _a, pix
                                                 in found], self._ring, self.background_px,
-                                  self._scratch) if image is not None and e else None
+                                  self._scratch) \
+            if way == "unmixed" and image is not None and e else None
         for n, (x, y, w, h, _area, pix) in enumerate(found):
             mo = cv2.moments(pix, True)
             a = mo["m00"]

@@ -828,9 +828,30 @@ def test_unmixed_centroids_do_not_depend_on_where_the_image_lies_in_memory():
 
 
 def test_unmixed_input_errors():
-    block = make_block("BlobAnalysis", connected=("mask", "weight", "image"))
-    with pytest.raises(GraphError, match="'weight' and 'image' both"):
-        block.check()
+    with pytest.raises(GraphError, match="centroids: unmixed needs input 'image'"):
+        make_block("BlobAnalysis", connected=("mask", "weight"), centroids="unmixed")
+    with pytest.raises(GraphError, match="centroids: weighted needs input 'weight'"):
+        make_block("BlobAnalysis", connected=("mask",), centroids="weighted")
+    running = make_block("BlobAnalysis", connected=("mask", "weight"))
+    with pytest.raises(GraphError, match="centroids: unmixed needs input 'image'"):
+        running.changed({"centroids": "unmixed"})  # live tuning is checked too
     block = make_block("BlobAnalysis", connected=("mask", "image"))
     with pytest.raises(GraphError, match="input 'image' is a uint8 array of shape"):
         simulate(block, [(np.zeros((8, 8), np.uint8), None, np.zeros((8, 9, 3), np.uint8))])
+
+
+def test_centroids_choice_with_both_inputs_connected():
+    # the thesis subsystem connects both: the choice decides, auto takes the image
+    mask = np.zeros((10, 12), np.uint8)
+    mask[3:6, 2:5] = 255
+    weight = (mask / 255).astype(np.float32)
+    weight[4, 5] = 0.5                       # a half-covered pixel right of the blob
+    img = np.where(mask[..., None] > 0, 200, 40).astype(np.uint8).repeat(3, 2)
+    img[4, 1] = 120                          # the image's half-covered pixel is on the left
+    run_with = {c: simulate(make_block("BlobAnalysis", connected=("mask", "weight", "image"),
+                                       centroids=c), [(mask, weight, img)])[0][1][0]
+                for c in ("auto", "binary", "weighted", "unmixed")}
+    np.testing.assert_allclose(run_with["binary"], [3.0, 4.0])
+    np.testing.assert_allclose(run_with["weighted"], [(27 + 2.5) / 9.5, 4.0])
+    assert run_with["unmixed"][0] < 3.0      # pulled left by the image's edge pixel
+    np.testing.assert_array_equal(run_with["auto"], run_with["unmixed"])
