@@ -5,7 +5,7 @@ mounting angle. This study builds that imperfect rig in SyntheticStereo (the rig
 focal length 3 % longer, a 1 degree mounting yaw, its principal point 2 px lower) and
 runs the thesis model (graphs/red_object_localization.yaml, through
 benchmarks/accuracy_study.py's depth sweep: one red ball, X = 15 ... 233 cm, Y = 1 cm,
-Z = 1.9 cm, jittered placements, clutter and noise) five ways:
+Z = 1.9 cm, jittered placements, clutter and noise) six ways:
 
   ideal         the parallel rig of today's accuracy study (no imperfection)
   uncalibrated  the imperfect rig, DisparityLocalization with baseline + field of view as
@@ -28,6 +28,8 @@ Z = 1.9 cm, jittered placements, clutter and noise) five ways:
                 computed once) between the rig and the detectors, and DisparityLocalization
                 with the file and `rectified_input: true` (rectified_graph writes that
                 graph next to the results): both views resampled into one parallel camera
+  ideal_shipped the ideal rig detected as the thesis graph ships (no --centroids): the
+                accuracy study's own figures, the reference issue 16 names
   true_file     the imperfect rig, DisparityLocalization with the rig's true StereoModel
                 (SyntheticStereo.stereo_model()) as the file: what is left without any
                 calibration error (the control: calibrated minus true_file is the
@@ -79,7 +81,8 @@ VERTICAL_OFFSET_PX = 2.0
 UNCALIBRATED_TOL_PX = 6.0
 RIG_SETS = {"rig.focal_ratio_right": FOCAL_RATIO, "rig.yaw_deg": YAW_DEG,
             "rig.vertical_offset_px": VERTICAL_OFFSET_PX}
-VARIANTS = ("ideal", "uncalibrated", "calibrated", "calibrated_rectified", "true_file")
+VARIANTS = ("ideal", "uncalibrated", "calibrated", "calibrated_rectified", "true_file",
+            "ideal_shipped")
 CENTROIDS = ("unmixed", "weighted", "binary")  # color_detection's `centroids` choices
 
 
@@ -345,11 +348,13 @@ def run(out, placements=30, frames=3, views=80, resolutions=("320x240",), jobs=1
                 "true_file": RIG_SETS | {"localize.calibration": os.path.abspath(true_path)}}
         graphs = {"calibrated_rectified": rectified_graph(
             os.path.join(out, f"rectified_{res}.yaml"), path)}
+        sets["ideal_shipped"] = {}  # the accuracy study of the graph as it ships
         for variant in VARIANTS:
+            detection = {} if variant == "ideal_shipped" else detection_sets(centroids)
             result = acc.run_study(os.path.join(out, f"{variant}_{res}"), placements, frames,
                                    resolutions=(res,), jobs=jobs, seed=seed, plots=False,
                                    progress=progress, experiments={"depth"},
-                                   sets=sets[variant] | detection_sets(centroids),
+                                   sets=sets[variant] | detection,
                                    graph=graphs.get(variant, acc.THESIS))
             for r in result["figures"]["fig4_6_depth"]:
                 rows.append({"variant": variant, "resolution": res, "x_cm": r["x_cm"],
@@ -383,7 +388,7 @@ def _plot(out, rows, resolutions):
     fig, axes = plt.subplots(1, len(resolutions), figsize=(6 * len(resolutions), 4.2),
                              squeeze=False)
     for ax, res in zip(axes[0], resolutions):
-        for variant, style in zip(VARIANTS, ("k--o", "r-s", "b-^", "m-D", "g:v")):
+        for variant, style in zip(VARIANTS, ("k--o", "r-s", "b-^", "m-D", "g:v", "c--x")):
             sel = [r for r in rows if r["variant"] == variant and r["resolution"] == res]
             ax.errorbar([r["x_cm"] for r in sel], [r["err_x_pct_mean"] for r in sel],
                         yerr=[r["err_x_pct_std"] for r in sel], fmt=style, capsize=3,
@@ -417,7 +422,7 @@ class _LogAxes:
 
 _CV_STYLE = {"ideal": (0, 0, 0), "uncalibrated": (40, 40, 210), "calibrated": (200, 90, 20),
              "calibrated_rectified": (160, 40, 160),
-             "true_file": (60, 160, 60)}
+             "true_file": (60, 160, 60), "ideal_shipped": (128, 128, 128)}
 
 
 def plot_cv2(path, rows, resolutions, width=720, height=480):

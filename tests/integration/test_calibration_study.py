@@ -81,12 +81,6 @@ def test_the_rectified_graph_feeds_stereo_rectify_s_images_to_the_detectors(tmp_
     assert abs(est[0] - true_x) / true_x < 0.01, (est, placement.true_m)
 
 
-# benchmarks/README.md, accuracy_study with the thesis graph's shipped (chroma-weighted)
-# centroids, 320x240: mean depth error % at each depth
-CHROMA_IDEAL_PCT = {15.0: 0.018, 30.0: 0.036, 45.0: 0.064, 75.0: 0.102, 100.0: 0.143,
-                    150.0: 0.500, 233.0: 0.276}
-
-
 @pytest.mark.slow
 def test_the_quick_study_s_calibrated_path_is_the_true_file_s():
     """The study at --quick's size (5 placements x 2 frames a depth, 80 calibration views):
@@ -97,9 +91,9 @@ def test_the_quick_study_s_calibrated_path_is_the_true_file_s():
     15 cm and found nowhere from 75 cm; every calibrated variant finds the ball in every
     frame; rectifying the images costs: summed over the depths, calibrated_rectified's
     mean error is above calibrated's (full run: 0.85 against 0.28 % summed); and at every
-    depth calibrated's mean error is under the ideal rig's of the accuracy study as the
-    issue found it (benchmarks/README.md: the chroma weight, 30 placements; the study's
-    unmixed centroids are 2-5 x under it in the full run)."""
+    depth calibrated's mean error is under ideal_shipped's, the ideal rig detected as the
+    thesis graph ships (the accuracy study's own figures; the study's unmixed centroids
+    are 2.1-5.4 x under them in the full run)."""
     import tempfile
 
     cs = load()
@@ -119,8 +113,8 @@ def test_the_quick_study_s_calibrated_path_is_the_true_file_s():
     assert all(by["uncalibrated"][x]["found_pct"] == 0.0 for x in (75.0, 100.0, 150.0, 233.0))
     total = {v: sum(r["err_x_pct_mean"] for r in by[v].values()) for v in by}
     assert total["calibrated_rectified"] > total["calibrated"], total
-    for x, ideal in CHROMA_IDEAL_PCT.items():
-        assert by["calibrated"][x]["err_x_pct_mean"] < ideal, (x, by["calibrated"][x])
+    for x, shipped in by["ideal_shipped"].items():
+        assert by["calibrated"][x]["err_x_pct_mean"] < shipped["err_x_pct_mean"], x
 
 
 def test_the_isolation_rigs_change_one_thing_and_the_controls_keep_or_break_the_pixel_phase():
