@@ -255,7 +255,7 @@ def test_one_parameter_is_edited_and_nothing_else_changes(browser, tmp_path):
         assert page.locator("g.block").evaluate_all("gs => gs.map(g => g.dataset.name)") == \
             ["hsv", "threshold", "clean", "blobs", "image", "centroids", "areas", "count",
              "bboxes", "diameters_sq", "mask"]
-        assert page.locator('path.link[data-source="image"]').count() == 1
+        assert page.locator('path.link[data-source="image"]').count() == 2  # hsv, blobs
         _edited(page, lambda: page.click("#btn-up"), "graph")
         _edited(page, lambda: page.locator('g.block[data-name="detect_right"] rect.body')
                 .dblclick(), "graph?view=detect_right")  # a double click opens one too
