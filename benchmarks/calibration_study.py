@@ -83,7 +83,6 @@ RIG_SETS = {"rig.focal_ratio_right": FOCAL_RATIO, "rig.yaw_deg": YAW_DEG,
             "rig.vertical_offset_px": VERTICAL_OFFSET_PX}
 VARIANTS = ("ideal", "uncalibrated", "calibrated", "calibrated_rectified", "true_file",
             "ideal_shipped")
-CENTROIDS = ("unmixed", "weighted", "binary")  # color_detection's `centroids` choices
 
 
 def detection_sets(centroids: str) -> dict:
@@ -544,7 +543,10 @@ def main(argv=None) -> int:
     ap.add_argument("--isolate", action="store_true",
                     help="instead: each imperfection alone with its true file, against "
                          "ideal, seeds 1-3 (the first resolution)")
-    ap.add_argument("--centroids", choices=CENTROIDS, default="unmixed",
+    from servolink.runtime.api import registry
+    centroids = registry.get("BlobAnalysis").params["centroids"].choices
+    ap.add_argument("--centroids", choices=[c for c in centroids if c != "auto"],
+                    default="unmixed",
                     help="the colour detection's sub-pixel centroids in every variant")
     ap.add_argument("--phase", action="store_true",
                     help="instead: ideal and the imperfect rig (true file) at the depths of "

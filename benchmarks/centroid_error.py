@@ -21,32 +21,66 @@ the three timed interleaved in one process, medians and the ratio to binary.
 from __future__ import annotations
 
 import argparse
+import os
+import sys
 import time
 
 import numpy as np
+import yaml
 from servolink.runtime.api.testing import make_block
 
-DEPTHS_M = (0.15, 0.30, 0.45, 0.75, 1.00, 1.50, 2.33)
-RADIUS_M = 0.02
-ESTIMATORS = ("binary", "chroma", "unmixed")
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+import accuracy_study as acc  # noqa: E402
+import calibration_study as cs  # noqa: E402
+
+DETECTION = os.path.join(acc.REPO, "graphs", "subsystems", "color_detection.yaml")
+ESTIMATORS = {"binary": ("mask",), "chroma": ("mask", "weight"), "unmixed": ("mask", "image")}
+
+
+def detection_blocks() -> dict:
+    """type and parameters of each block of the color_detection subsystem, its workspace
+    parameters filled in: the benchmark detects exactly as the thesis graph does."""
+    doc = yaml.safe_load(open(DETECTION))
+    values = doc.get("parameters", {})
+    fill = {f"${k}": v for k, v in values.items()}
+    return {name: (spec["type"], {k: fill.get(v, v) if isinstance(v, str) else v
+                                  for k, v in spec.get("params", {}).items()})
+            for name, spec in doc["blocks"].items()}
+
+
+def front():
+    """The subsystem's blocks up to the blob analysis, started: image -> (mask, weight)."""
+    spec = detection_blocks()
+    convert, threshold, clean = (make_block(spec[n][0], **spec[n][1])
+                                 for n in ("hsv", "threshold", "clean"))
+    for block in (convert, threshold, clean):
+        block.start()
+
+    def masks(image):
+        mask, weight = threshold.output(convert.output(image))
+        return clean.output(mask), weight
+    return masks
+
+
+def blob_blocks() -> dict:
+    """The subsystem's BlobAnalysis once per estimator (its centroids choice made by the
+    ports connected), started."""
+    kind, params = detection_blocks()["blobs"]
+    params = {k: v for k, v in params.items() if k != "centroids"}
+    blocks = {name: make_block(kind, connected=ports, **params)
+              for name, ports in ESTIMATORS.items()}
+    for block in blocks.values():
+        block.start()
+    return blocks
 
 
 def detectors():
-    """One view's centroids by each estimator (the color_detection subsystem's blocks)."""
-    convert = make_block("ColorConvert", conversion="BGR2HSV")
-    threshold = make_block("HSVThreshold", hue=[[0, 10], [170, 180]], sat=[100, 255],
-                           val=[70, 255], soft_weight=True)
-    clean = make_block("Morphology", ops=["close", "open"], kernel=[3, 3], shape="rect")
-    blobs = {"binary": make_block("BlobAnalysis", min_area=4, connected=("mask",)),
-             "chroma": make_block("BlobAnalysis", min_area=4, connected=("mask", "weight")),
-             "unmixed": make_block("BlobAnalysis", min_area=4, connected=("mask", "image"))}
-    for block in (convert, threshold, clean, *blobs.values()):
-        block.check()
-        block.start()
+    """One view's centroids by each estimator."""
+    masks, blobs = front(), blob_blocks()
 
     def detect(image):
-        mask, weight = threshold.output(convert.output(image))
-        mask = clean.output(mask)
+        mask, weight = masks(image)
         return {"binary": blobs["binary"].output(mask, None)[1],
                 "chroma": blobs["chroma"].output(mask, weight)[1],
                 "unmixed": blobs["unmixed"].output(mask, None, image)[1]}
@@ -57,7 +91,7 @@ def silhouette_u(rig, side, position):
     rot, centre = rig.camera(side)[:2]
     c = rot @ (np.asarray(position) - centre)
     z = c[2]
-    ray = c[:2] / z * (z * z / (z * z - RADIUS_M ** 2))
+    ray = c[:2] / z * (z * z / (z * z - acc.RADIUS_M ** 2))
     return rig.camera_model(side).normalized_to_pixels(ray[None])[0, 0]
 
 
@@ -65,17 +99,19 @@ def run(placements=10, frames=2, seed=1, noise=2.0, imperfect=False):
     """{depth: {estimator: (rms u error per view, mean |disparity error|)}}, px."""
     detect = detectors()
     rng = np.random.default_rng(seed)
-    extra = dict(focal_ratio_right=1.03, yaw_deg=1.0, vertical_offset_px=2.0) if imperfect \
-        else {}
+    extra = {k.split(".", 1)[1]: v for k, v in cs.RIG_SETS.items()} if imperfect else {}
+    width, height = acc.RESOLUTIONS["320x240"]
     out = {}
-    for x in DEPTHS_M:
+    for x in acc.DEPTHS_M:
         errors = {name: [] for name in ESTIMATORS}
         for _ in range(placements):
-            position = np.array([x, 0.01, 0.019]) + rng.uniform(-0.005, 0.005, 3)
-            rig = make_block("SyntheticStereo", Ts=0.1, resolution=[320, 240],
-                             baseline_m=0.0509, hfov_deg=60, background="clutter",
-                             noise_std=noise, seed=int(rng.integers(1 << 30)),
-                             objects=[{"color": "red", "radius_m": RADIUS_M,
+            position = np.array([x, acc.HELD_Y_M, acc.HELD_Z_M]) \
+                + rng.uniform(-acc.JITTER_M, acc.JITTER_M, 3)
+            rig = make_block("SyntheticStereo", Ts=0.1, resolution=[width, height],
+                             baseline_m=acc.BASELINE_M, hfov_deg=acc.HFOV_DEG,
+                             background="clutter", noise_std=noise,
+                             seed=int(rng.integers(1 << 30)),
+                             objects=[{"color": "red", "radius_m": acc.RADIUS_M,
                                        "position_m": position.tolist()}], **extra)
             rig.check()
             rig.start()
@@ -95,40 +131,28 @@ def run(placements=10, frames=2, seed=1, noise=2.0, imperfect=False):
     return out
 
 
-THESIS_BALLS_M = ([0.30, 0.08, 0.08], [0.45, -0.05, 0.019], [0.75, 0.08, -0.046],
-                  [0.75, -0.05, -0.046], [2.33, 0.01, -0.046])  # the thesis graph's
-
-
 def timing(resolution=(320, 240), repeats=300):
     """Median seconds of one BlobAnalysis call per estimator on one view of the thesis
-    scene (the same mask, weight and image for all three, interleaved)."""
+    graph's scene (its rig's balls, clutter and noise; the same mask, weight and image
+    for all three, interleaved)."""
+    thesis = yaml.safe_load(open(acc.THESIS))
+    rig_params = thesis["blocks"]["rig"]["params"]
     rig = make_block("SyntheticStereo", Ts=0.1, resolution=list(resolution),
-                     baseline_m=0.0509, hfov_deg=60, background="clutter", noise_std=2,
-                     objects=[{"color": "red", "radius_m": RADIUS_M, "position_m": p}
-                              for p in THESIS_BALLS_M])
+                     baseline_m=acc.BASELINE_M, hfov_deg=acc.HFOV_DEG,
+                     background=rig_params["background"], noise_std=rig_params["noise_std"],
+                     objects=[{"color": "red", "radius_m": acc.RADIUS_M,
+                               "position_m": o["position_m"]} for o in rig_params["objects"]])
     rig.check()
     rig.start()
     image = rig.output()[0]
-    convert = make_block("ColorConvert", conversion="BGR2HSV")
-    threshold = make_block("HSVThreshold", hue=[[0, 10], [170, 180]], sat=[100, 255],
-                           val=[70, 255], soft_weight=True)
-    clean = make_block("Morphology", ops=["close", "open"], kernel=[3, 3], shape="rect")
-    for block in (convert, threshold, clean):
-        block.start()
-    mask, weight = threshold.output(convert.output(image))
-    mask = clean.output(mask).copy()
-    calls = {"binary": ((("mask",)), (mask, None)),
-             "chroma": (("mask", "weight"), (mask, weight.copy())),
-             "unmixed": (("mask", "image"), (mask, None, image))}
-    blocks = {}
-    for name, (ports, _args) in calls.items():
-        blocks[name] = make_block("BlobAnalysis", min_area=4, connected=ports)
-        blocks[name].start()
-    times = {name: [] for name in calls}
+    mask, weight = front()(image)
+    args = {"binary": (mask, None), "chroma": (mask, weight), "unmixed": (mask, None, image)}
+    blocks = blob_blocks()
+    times = {name: [] for name in ESTIMATORS}
     for _ in range(repeats):
-        for name, (_ports, args) in calls.items():
+        for name, block in blocks.items():
             t0 = time.perf_counter()
-            blocks[name].output(*args)
+            block.output(*args[name])
             times[name].append(time.perf_counter() - t0)
     return {name: float(np.median(t)) for name, t in times.items()}
 
