@@ -1,22 +1,23 @@
 """A blob's sub-pixel coverage from its colour image: local linear unmixing (BlobAnalysis).
 
 An edge pixel sees a blend p = a c + (1 - a) b of the object's colour c and the background
-b behind it, a its covered fraction. With c taken from the blob's interior and b from the
-nearest pixels that are surely background, a = (p - b).(c - b) / |c - b|^2, clipped to
-[0, 1]. The coverage-weighted centroid of the blob is then unbiased whatever the
-background is and wherever the edge falls between pixel centres; a hue or chroma weight
-is not (a red edge over green leaves the red hue band before it is half covered, by an
-amount that depends on the sub-pixel phase of the edge). docs/vision-conventions.md,
-"Sub-pixel centroids", has the measurements.
+b behind it, a its covered fraction. With c taken from the blob's interior, b from the
+nearest pixels that are surely background and d any direction with (c - b).d > 0, a =
+(p - b).d / (c - b).d, clipped to [0, 1]. The coverage-weighted centroid of the blob is then
+unbiased whatever the background is and wherever the edge falls between pixel centres; a
+hue or chroma weight is not (a red edge over green leaves the red hue band before it is
+half covered, by an amount that depends on the sub-pixel phase of the edge).
+docs/vision-conventions.md, "Sub-pixel centroids", has the measurements.
 """
 from __future__ import annotations
 
 import cv2
 import numpy as np
 
-# Below this colour distance (DN, Euclidean over the channels) between the object and the
-# local background an edge pixel's blend says little about its coverage (noise of a few
-# DN would swing a by more than 0.3): such a pixel counts as the binary mask says.
+# Below this colour distance (DN) between the object and its surroundings (Euclidean over
+# the channels), or between the object and an edge pixel's local background along the
+# blob's direction, a blend says little about coverage (noise of a few DN would swing a
+# by more than 0.3): such a blob or pixel counts as the binary mask says.
 MIN_CONTRAST_DN = 12.0
 FULL = 0.9  # a pixel this covered belongs to the object even where the mask left it out
 
@@ -53,7 +54,8 @@ def unmixed_moments(image: np.ndarray, mask: np.ndarray, blobs, ring: np.ndarray
     channels = 1 if image.ndim == 2 else image.shape[2]
     scratch.reset(shape, channels, image.dtype)
     pixels = scratch.take(shape + (channels,), image.dtype)
-    taken, own, valid, flat = (scratch.take(shape, np.uint8) for _ in range(4))
+    taken, own, valid = (scratch.take(shape, np.uint8) for _ in range(3))
+    flat = scratch.take(shape, np.uint8, zero=False)
     rois = []
     for (x0, y0, x1, y1), (x, y, w, h, pix), s in zip(boxes, blobs, starts):
         roi = np.s_[:y1 - y0, s:s + x1 - x0]
@@ -69,7 +71,7 @@ def unmixed_moments(image: np.ndarray, mask: np.ndarray, blobs, ring: np.ndarray
     backdrop = cv2.bitwise_and(cv2.subtract(1, cv2.dilate(taken, ring)), valid)
 
     # Per blob: the direction, the projected image and the projected object colour.
-    colours = scratch.take(shape + (channels,), np.float32)
+    colours = scratch.take(shape + (channels,), np.float32, zero=False)
     np.copyto(colours, pixels)
     seen, target = scratch.take(shape, np.float32), scratch.take(shape, np.float32)
     flat[...] = 1  # where no unmixing (no contrast): the mask decides
@@ -102,7 +104,7 @@ def unmixed_moments(image: np.ndarray, mask: np.ndarray, blobs, ring: np.ndarray
         covered = _unmixed(seen, target, backdrop, flat, own, reach)
     # The sums below run on the scratch's aligned arrays: OpenCV's reductions of a slice
     # otherwise change in the last bits with where Python's allocator put the array.
-    weight, du, dv = (scratch.take(shape, np.float32) for _ in range(3))
+    weight, du, dv = (scratch.take(shape, np.float32, zero=False) for _ in range(3))
     cv2.max(cv2.multiply(covered, band.astype(np.float32)), inner.astype(np.float32), weight)
 
     # A covered part's centre is (1 - a) / 2 inside its pixel's, up the coverage gradient
@@ -148,8 +150,8 @@ class Scratch:
             self._base = -self._buffer.__array_interface__["data"][0] % 64
         self._next = self._base
 
-    def take(self, shape, dtype) -> np.ndarray:
-        """A zeroed array of this shape, aligned."""
+    def take(self, shape, dtype, zero: bool = True) -> np.ndarray:
+        """An array of this shape, aligned; zeroed unless the caller writes all of it."""
         dtype = np.dtype(dtype)
         size = dtype.itemsize
         for n in shape:
@@ -157,7 +159,8 @@ class Scratch:
         start = self._next
         self._next = start + (size + 63) // 64 * 64
         out = self._buffer[start:start + size].view(dtype).reshape(shape)
-        out[...] = 0
+        if zero:
+            out[...] = 0
         return out
 
 

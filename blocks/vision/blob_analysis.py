@@ -66,9 +66,10 @@ class BlobAnalysis(Block):
     Unmixed (input `image`: the colour image the mask came from, H x W x C or H x W):
     the weights are each edge pixel's coverage by
     local linear unmixing (blocks/vision/_coverage.py): pixels at least `edge_px` inside
-    the blob count 1, pixels within `edge_px` of it a = (p - b).(c - b) / |c - b|^2 in
-    [0, 1], c the blob's interior mean colour and b the mean of the surely-background
-    pixels within edge_px + background_px (edge_px 0: the binary centroid); nearly
+    the blob count 1, pixels within `edge_px` of it a = (p - b).d / (c - b).d in [0, 1],
+    c the blob's interior mean colour, b the mean of the surely-background pixels within
+    edge_px + background_px, d the blob's colour minus its surroundings' (edge_px 0: the
+    binary centroid); nearly
     covered pixels next to the mask join the blob, and a partly covered pixel counts at
     the centre of its covered part. Unlike a hue or chroma weight this does not depend on
     the background's colour or on where the edge falls between pixel centres
