@@ -107,6 +107,7 @@ class _NoClock:
     tick = 0
     numerator = 0
     denominator = 1
+    stop_requested = False
 
 
 class Block:
@@ -252,6 +253,12 @@ class Block:
         """Simulation time of the current tick, exact: tick * base period."""
         clock = self._clock
         return clock.tick * clock.numerator / clock.denominator
+
+    def request_stop(self) -> None:
+        """End the run once the current tick has completed (Simulink's Stop Simulation):
+        every output and update of this tick runs, no later tick does. From a block of a
+        slower rate group under --tasking multi, the run ends at the next base tick."""
+        self._clock.stop_requested = True
 
     def error(self, message: str, param: str | None = None, hint: str | None = None) -> GraphError:
         if param and not message.startswith(f"parameter '{param}'"):

@@ -209,6 +209,7 @@ def json_schema() -> dict:
         "outputs": {"type": "array", "items": {"type": "string"}},
         "auto_rate_transition": {"type": "boolean"},
         "threads": {"type": "integer", "minimum": 1, "maximum": 64},
+        "stop_time": {"type": "number", "minimum": 0},
         "layout": {"type": "object", "description": "block positions kept by servolink edit "
                    "(name: [x, y]); the compiler ignores them"},
     }

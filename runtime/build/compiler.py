@@ -119,6 +119,7 @@ def _compile_flat(flat: FlatGraph) -> Model:
                  base_period=tick, tasks=tasks, blocks=[blocks[p] for p in order],
                  signals=signals, slot_of=slot_of, workspace=flat.workspace,
                  inserted_transitions=inserted, files=flat.files, threads=flat.top.threads,
+                 stop_time=flat.top.stop_time,
                  instance_ports=flat.instance_ports, conditionals=conditionals)
 
 

@@ -5,6 +5,7 @@ returns carries the file and line it came from, so later stages can point at the
 """
 from __future__ import annotations
 
+import math
 import os
 import re
 from dataclasses import dataclass, field
@@ -16,7 +17,7 @@ from .yamldoc import Map, Seq
 
 FORMAT_VERSION = 1
 TOP_KEYS = ("servolink", "name", "description", "rate", "parameters", "blocks", "links",
-            "inputs", "outputs", "auto_rate_transition", "threads",
+            "inputs", "outputs", "auto_rate_transition", "threads", "stop_time",
             "layout")  # layout: block positions the graph editor keeps; the compiler ignores it
 BLOCK_KEYS = ("type", "subsystem", "params", "rate", "description", "enable", "trigger")
 NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
@@ -79,6 +80,7 @@ class GraphSpec:
     auto_rate_transition: bool
     where: Where
     threads: int = 1
+    stop_time: float = 10.0
 
 
 def _expect(value: Any, kind: type | tuple, what: str, file: str, line: int, hint: str) -> Any:
@@ -200,11 +202,19 @@ def parse_file(path: str) -> GraphSpec:
                          file=file, line=doc.value_line("threads"),
                          hint="1 runs every block in one thread; 2 or more run independent "
                               "subsystems of a rate group concurrently")
+    stop_time = doc.get("stop_time", 10.0)
+    if isinstance(stop_time, bool) or not isinstance(stop_time, (int, float)) or \
+            not 0 <= stop_time < math.inf:
+        raise GraphError(f"'stop_time' must be a number of seconds >= 0, got {stop_time!r:.40}",
+                         file=file, line=doc.value_line("stop_time"),
+                         hint="the simulated run's length when servolink run has no --steps "
+                              "or --duration (Simulink's Stop time, 10 s by default); a Stop "
+                              "block may end the run sooner")
     description = doc.get("description") or ""
     return GraphSpec(file=file, name=name, description=str(description), rate=doc.get("rate"),
                      rate_line=doc.value_line("rate"), parameters=parameters, blocks=blocks,
                      links=links, inputs=inputs, outputs=outputs, auto_rate_transition=auto,
-                     where=Where(file, 1), threads=threads)
+                     where=Where(file, 1), threads=threads, stop_time=float(stop_time))
 
 
 def parse_block(name: Any, body: Any, file: str, line: int, base: str) -> BlockSpec:

@@ -98,6 +98,7 @@ class Model:
     inserted_transitions: list
     files: list[str]
     threads: int = 1  # the graph's `threads:`: concurrent units within a rate group
+    stop_time: float = 10.0  # the graph's `stop_time:`, s: a simulated run's default length
     instance_ports: dict = field(default_factory=dict)  # subsystem instance -> port sources
     # conditional subsystem instances: instance path -> Conditional (compiler), outermost first
     conditionals: dict = field(default_factory=dict)

@@ -295,6 +295,8 @@ class MultiTaskSimulator:
                            "graph again for another run")
         self._raise_failure()
         sim, cond = self.sim, self._cond
+        if sim.clock.stop_requested:  # Block.request_stop, in this task or a slower one
+            return 0
         k = sim.next_tick
         due = [t for t in self._tasks if t.rate.hits(k)]
         release = []

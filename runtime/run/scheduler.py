@@ -36,6 +36,7 @@ class Clock:
 
     def __init__(self, base_period: Fraction):
         self.tick = 0
+        self.stop_requested = False  # Block.request_stop: the run ends after this tick
         self.numerator = base_period.numerator
         self.denominator = base_period.denominator
 
@@ -342,6 +343,8 @@ class Simulator:
         table, settle, period = self._table, self._settle, self._period
         limit = settle + period
         clock = self.clock
+        if clock.stop_requested:
+            return 0
         k = first
         try:
             for k in range(first, first + steps):
@@ -360,6 +363,9 @@ class Simulator:
                 except Exception as exc:
                     if not self._probation or not self._roll_back(exc, k):
                         raise
+                if clock.stop_requested:
+                    self.next_tick = k + 1
+                    return k + 1 - first
         except EndOfRun:
             self.next_tick = k
             return k - first
