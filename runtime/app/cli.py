@@ -1,5 +1,5 @@
 """The `servolink` command: run, check, blocks, schema, draw, export-fmu, export-c, tune,
-install-service, calibrate, sweep.
+install-service, calibrate, sweep, fit.
 
 Mistakes a user can make are printed as `file:line: block: what; what is accepted` with
 exit status 2, never a traceback. A block failing while the model runs exits with 1.
@@ -87,7 +87,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             ran, stats = _run_realtime(sim, steps, keep_series=bool(args.log),
                                        follow=_follower(model, args.follow))
         else:
-            ran = sim.run(steps=sim.steps_for(10.0) if steps is None else steps)
+            ran = sim.run(steps=sim.steps_for(model.stop_time) if steps is None else steps)
     finally:  # a failed (or interrupted) run still leaves what it recorded
         if recording is not None:
             _finish_recording(recording, sim, model)
@@ -433,6 +433,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return run_command(args)
 
 
+def cmd_fit(args: argparse.Namespace) -> int:
+    from .fit import run_command
+
+    return run_command(args)
+
+
 def cmd_edit(args: argparse.Namespace) -> int:
     from ..tuning import require_aiohttp
 
@@ -472,8 +478,9 @@ def build_parser() -> argparse.ArgumentParser:
     run = with_target(graph_command("run", "simulate a graph"))
     run.add_argument("--steps", type=int, help="number of base ticks to run")
     run.add_argument("--duration", type=float,
-                     help="simulated seconds to run (end time included; default 10, with --tune "
-                          "or --mode realtime until stopped)")
+                     help="simulated seconds to run (end time included; default the graph's "
+                          "stop_time, 10 s unless it says; with --tune or --mode realtime "
+                          "until stopped)")
     run.add_argument("--log", help="record signals to FILE.npz, FILE.csv or FILE.mcap "
                                    "(Foxglove: numeric signals with units, images as JPEG)")
     run.add_argument("--signals", help="comma-separated signals to log (default: every "
@@ -574,6 +581,9 @@ def build_parser() -> argparse.ArgumentParser:
     from .sweep import add_parser as add_sweep_parser
 
     add_sweep_parser(sub, cmd_sweep)  # servolink sweep (docs/sweeps.md)
+    from .fit import add_parser as add_fit_parser
+
+    add_fit_parser(sub, cmd_fit)  # servolink fit (docs/fit.md)
     from ..tuning.client import add_parser as add_tune_parser
 
     add_tune_parser(sub, cmd_tune)  # servolink tune URL list | get | set | watch
