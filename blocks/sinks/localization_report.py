@@ -1,9 +1,10 @@
 import math
-import os
 
 import numpy as np
 from servolink.runtime.api.block import Block, In
 from servolink.runtime.api.params import Param
+
+from ._report import report_at_stop
 
 AXES = ("x", "y", "z")
 COLUMNS = (["object", "found", "frames"]
@@ -117,16 +118,4 @@ class LocalizationReport(Block):
         return "\n".join(lines)
 
     def stop(self):
-        # Always report, also when nothing was detected: the table says so, and the CSV
-        # is rewritten so that an older run's file is never left as this run's result.
-        rows = self.rows()
-        if not self.quiet:
-            print(self.table(), flush=True)
-        if self.csv:
-            folder = os.path.dirname(os.path.abspath(self.csv))
-            os.makedirs(folder, exist_ok=True)
-            with open(self.csv, "w") as handle:
-                handle.write(",".join(COLUMNS) + "\n")
-                for r in rows:
-                    handle.write(",".join(r[k] if isinstance(r[k], str) else repr(r[k])
-                                          for k in COLUMNS) + "\n")
+        report_at_stop(self, COLUMNS)
