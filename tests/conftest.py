@@ -1,3 +1,4 @@
+import os
 import textwrap
 
 import pytest
@@ -15,3 +16,26 @@ def write_graph(tmp_path):
         return str(path)
 
     return write
+
+
+@pytest.fixture
+def peers(tmp_path):
+    """make(respond=None, link=None): the device end of a real pseudo-terminal
+    (tests/unit/blocks/test_io_serial.py's FakePeer), optionally behind a symlink that is
+    re-pointed as udev does; every one made disappears at the end of the test."""
+    from tests.unit.blocks.test_io_serial import FakePeer
+    made = []
+
+    def make(respond=None, link=None):
+        peer = FakePeer(respond)
+        made.append(peer)
+        if link is not None:
+            tmp = str(link) + ".new"
+            os.symlink(peer.name, tmp)
+            os.replace(tmp, link)  # re-point atomically, as udev does
+        return peer
+
+    yield make
+    for peer in made:
+        if not peer._stop:
+            peer.disappear()

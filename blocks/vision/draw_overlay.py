@@ -23,11 +23,10 @@ def ink_box(text: str, scale: float, thickness: int) -> tuple[int, int, int, int
     mask = np.zeros((h + base + 2 * pad, w + 2 * pad), np.uint8)
     cv2.putText(mask, text, (pad, pad + h), cv2.FONT_HERSHEY_SIMPLEX, scale, 255, thickness,
                 cv2.LINE_AA)
-    rows, cols = np.nonzero(mask.any(axis=1))[0], np.nonzero(mask.any(axis=0))[0]
-    if not len(rows):
+    x, y, ink_w, ink_h = cv2.boundingRect(mask)  # of the non-zero pixels: one call
+    if ink_w == 0:
         return None
-    return (int(cols[0]) - pad, int(rows[0]) - pad - h, int(cols[-1]) - pad,
-            int(rows[-1]) - pad - h)
+    return x - pad, y - pad - h, x + ink_w - 1 - pad, y + ink_h - 1 - pad - h
 
 
 def fit_label(text: str, origin: tuple[int, int], shape: tuple[int, ...], scale: float,
@@ -128,6 +127,13 @@ class DrawOverlay(Block):
 
     def start(self):
         self._buf = None
+        self._derive()
+
+    def params_changed(self, names):
+        self._derive()
+
+    def _derive(self):
+        self._color = tuple(float(c) for c in self.color)
         if self.calibration is not None and getattr(self, "_stereo", None) is None:
             self.configure()
 
@@ -139,12 +145,12 @@ class DrawOverlay(Block):
             self._buf = reuse(None, image.shape, np.uint8)
         out = self._buf
         np.copyto(out, image)
-        color = tuple(float(c) for c in self.color)
+        color = self._color
         t = self.thickness
         n = 0 if centroids is None else len(centroids)
         rows_c = np.asarray(centroids, dtype=float).reshape(n, -1).tolist() if n else []
         boxes = None if bboxes is None or len(bboxes) == 0 else \
-            np.asarray(bboxes).reshape(len(bboxes), -1).tolist()  # none seen: (0, 4) or []
+            np.asarray(bboxes).reshape(len(bboxes), -1).astype(np.int64, copy=False).tolist()
         for k in range(n):
             u, v = rows_c[k][0], rows_c[k][1]
             if not (math.isfinite(u) and math.isfinite(v)):
@@ -153,7 +159,7 @@ class DrawOverlay(Block):
             if self.draw_markers:
                 cv2.drawMarker(out, (round(u), round(v)), color, cv2.MARKER_CROSS, 7, t)
             if self.draw_boxes and boxes is not None and k < len(boxes):
-                x, y, w, h = (int(b) for b in boxes[k][:4])
+                x, y, w, h = boxes[k][:4]
                 cv2.rectangle(out, (x, y), (x + w - 1, y + h - 1), color, t)
             if self.draw_circles and diameters_sq is not None and k < len(diameters_sq):
                 r = math.sqrt(max(float(diameters_sq[k]), 0.0)) / 2

@@ -77,25 +77,6 @@ def firmata_board(chunk):
     return b"\xf9\x02\x05" * chunk.count(b"\xf9")
 
 
-@pytest.fixture
-def peers(tmp_path):
-    made = []
-
-    def make(respond=None, link=None):
-        peer = FakePeer(respond)
-        made.append(peer)
-        if link is not None:
-            tmp = str(link) + ".new"
-            os.symlink(peer.name, tmp)
-            os.replace(tmp, link)  # re-point atomically, as udev does
-        return peer
-
-    yield make
-    for peer in made:
-        if not peer._stop:
-            peer.disappear()
-
-
 def block(type_name, Ts=0.1, **params):
     cls = registry.get(type_name)
     b = cls(f"test_{type_name.lower()}", params)
