@@ -42,6 +42,20 @@ def ellipse(c, radius, color, f, cx, cy, W, H, fy=None, skew=0.0):
         A = Kinv.T @ An @ Kinv
         a00, a01, a11 = float(A[0, 0]), float(A[0, 1]), float(A[1, 1])
         p0x, p0y = cx + f * m0x + skew * m0y, cy + fy * m0y
+    box = ellipse_box(a00, a01, a11, p0x, p0y, W, H)
+    if box is None:
+        return None
+    hx, u0, u1, v0, v1 = box
+    if general:
+        return (a00, a01, a11, p0x, p0y, hx, u0, u1, v0, v1, color, c, radius, f, cx, cy,
+                fy, skew)
+    return (a00, a01, a11, p0x, p0y, hx, u0, u1, v0, v1, color, c, radius, f, cx, cy)
+
+
+def ellipse_box(a00, a01, a11, p0x, p0y, W, H):
+    """(hx, u0, u1, v0, v1): the ellipse (p - p0)^T A (p - p0) <= 1's half width and the
+    pixels of a W x H image its bounding box covers, half a pixel of margin each side;
+    None where it misses the image."""
     det = a00 * a11 - a01 * a01
     hx, hy = math.sqrt(a11 / det), math.sqrt(a00 / det)
     u0 = max(0, int(math.floor(p0x - hx - 0.5)))
@@ -50,10 +64,7 @@ def ellipse(c, radius, color, f, cx, cy, W, H, fy=None, skew=0.0):
     v1 = min(H - 1, int(math.ceil(p0y + hy + 0.5)))
     if u0 > u1 or v0 > v1:
         return None
-    if general:
-        return (a00, a01, a11, p0x, p0y, hx, u0, u1, v0, v1, color, c, radius, f, cx, cy,
-                fy, skew)
-    return (a00, a01, a11, p0x, p0y, hx, u0, u1, v0, v1, color, c, radius, f, cx, cy)
+    return hx, u0, u1, v0, v1
 
 
 def paint(work, ox, oy, ell, ss, shading):

@@ -8,7 +8,7 @@ from servolink.runtime.api.params import Param
 from ._buffers_and_checks import describe, reuse
 from ._coverage import Scratch, unmixed_moments
 
-_CENTROIDS = ("auto", "binary", "weighted", "unmixed")
+_CENTROIDS = ("auto", "binary", "weighted", "unmixed", "extent")
 _EMPTY2 = np.zeros((0, 2))
 _EMPTY4 = np.zeros((0, 4), np.int32)
 _EMPTY = np.zeros(0)
@@ -32,6 +32,24 @@ def _alone(boxes: list[tuple[int, int, int, int]]) -> list[bool]:
             if u0 < x1 and x0 < u0 + uw and v0 < y1 and y0 < v0 + vh:
                 alone[i] = alone[j] = False
     return alone
+
+
+def _nearest_contour_angle(pix: np.ndarray, cu: float, cv: float) -> float:
+    """The seed paper's orientation of one blob, in deg: the argument of the offset from
+    (cu, cv) (in pix's coordinates) to the nearest centre of a pixel of the blob's outer
+    contour, the first in OpenCV's order on ties, counter-clockwise as seen (x = u,
+    y = -v), folded into (-90, 90]."""
+    contours, _ = cv2.findContours(pix, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    points = np.concatenate(contours).reshape(-1, 2)
+    du = points[:, 0] - cu
+    dv = points[:, 1] - cv
+    k = int(np.argmin(du * du + dv * dv))
+    angle = math.degrees(math.atan2(-dv[k], du[k]))
+    if angle > 90.0:  # a gripper closing along a line cannot tell theta from theta + 180
+        return angle - 180.0
+    if angle <= -90.0:
+        return angle + 180.0
+    return angle
 
 
 class BlobAnalysis(Block):
@@ -77,9 +95,27 @@ class BlobAnalysis(Block):
     the accuracy study's clutter, against 0.015-0.033 px for the chroma weight), at about
     5 x the binary path's cost (0.5 ms a view for the thesis's five balls at 320x240,
     3.4 ms at 1920x1080).
-    `centroids` chooses: binary, weighted (needs `weight`), unmixed (needs `image`), or
-    auto: unmixed when `image` is connected, else weighted when a weight arrives, else
-    binary. A weighted or unmixed choice whose input is None at run time is binary.
+    Extent (the seed paper's "extreme positions of all elements"): the centre of the
+    blob's pixel extent, ((u_min + u_max) / 2, (v_min + v_max) / 2) over its pixels, i.e.
+    the bounding box's centre (x + (w - 1) / 2, y + (h - 1) / 2); it does not depend on
+    the blob's shape or orientation, only on its extreme pixels. Areas stay binary.
+    `centroids` chooses: binary, weighted (needs `weight`), unmixed (needs `image`),
+    extent, or auto: unmixed when `image` is connected, else weighted when a weight
+    arrives, else binary. A weighted or unmixed choice whose input is None at run time is
+    binary.
+    contour_angles (deg; computed only with the `contour_angles` parameter true, else NaN
+    per blob, so the other outputs cost nothing more): the seed paper's orientation, the
+    argument of the offset from the blob's reported centroid (whichever `centroids` gives)
+    to the nearest point of its outer contour (cv2.findContours, CHAIN_APPROX_NONE: the
+    centres of the blob's boundary pixels; the first in OpenCV's order on ties), with
+    x = u and y = -v (counter-clockwise as seen, as orientations), folded into (-90, 90]:
+    a parallel gripper is the same after a half turn. For an elongated blob the nearest
+    contour point lies across the long side, so the angle is the SHORT axis' direction:
+    for a rectangle, contour_angle = orientation (in deg) +- 90 up to pixel noise. The
+    noise is large on small blobs: the nearest boundary pixel may sit about sqrt(2 n) px
+    along the edge from the perpendicular's foot (n the centroid's distance to the edge),
+    measured up to 25 deg off (10 deg rms) on a 30 x 12 px rectangle, 13 deg (5.5 deg
+    rms) on 80 x 30, where orientations is within 1 deg.
 
     Implementation: 8-connectivity finds blobs by their outer contours
     (cv2.findContours, RETR_CCOMP) and takes exact pixel statistics on each blob's
@@ -106,7 +142,10 @@ class BlobAnalysis(Block):
                Out("minor_axes", kind="vector", initial=_EMPTY,
                    doc="M float64 ellipse minor axes, px"),
                Out("orientations", kind="vector", initial=_EMPTY,
-                   doc="M float64 major-axis angles, rad, counter-clockwise from +u"))
+                   doc="M float64 major-axis angles, rad, counter-clockwise from +u"),
+               Out("contour_angles", kind="vector", initial=_EMPTY,
+                   doc="M float64 angles of the nearest contour point, deg in (-90, 90] "
+                       "(NaN unless the contour_angles parameter is true)"))
     min_area = Param("float", 0.0, min=0.0, units="px^2", tunable=True,
                      doc="smallest area kept (pixel count)")
     max_area = Param("float", math.inf, min=0.0, units="px^2", tunable=True,
@@ -126,6 +165,8 @@ class BlobAnalysis(Block):
                           "unmixed if image is connected, else weighted if given")
     method = Param("choice", "auto", choices=("auto", "contours", "labels"),
                    doc="auto: contours for 8-connectivity, labels for 4 or very many blobs")
+    contour_angles = Param("bool", False, tunable=True,
+                           doc="compute the contour_angles output (else NaN per blob)")
 
     def configure(self):
         self._check_centroid_inputs()
@@ -155,6 +196,9 @@ class BlobAnalysis(Block):
     def _derive(self):
         e = self.edge_px
         self._ring = np.ones((2 * e + 1, 2 * e + 1), np.uint8)
+        # contour_angles off: views of one read-only array, cheaper than a new one a tick
+        self._nans = np.full(self.max_blobs, math.nan)
+        self._nans.setflags(write=False)
 
     def params_changed(self, names):
         self._derive()
@@ -180,7 +224,7 @@ class BlobAnalysis(Block):
         if found is None:
             found = self._by_labels(mask)
         if not found:
-            return 0, _EMPTY2, _EMPTY, _EMPTY4, _EMPTY, _EMPTY, _EMPTY, _EMPTY
+            return 0, _EMPTY2, _EMPTY, _EMPTY4, _EMPTY, _EMPTY, _EMPTY, _EMPTY, _EMPTY
         if len(found) > 1:
             self._sort(found)
         del found[self.max_blobs:]
@@ -295,6 +339,8 @@ class BlobAnalysis(Block):
         rows, cols = mask.shape
         sqrt = math.sqrt
         way = self.centroids
+        extent = way == "extent"
+        angles = [] if self.contour_angles else None
         if way == "auto":
             way = "unmixed" if "image" in self.connected else "weighted"
         if way != "weighted":
@@ -339,11 +385,16 @@ class BlobAnalysis(Block):
                 if mw["m00"] > 0:
                     a = mw["m00"]
                     cu, cv = x0 + mw["m10"] / a, y0 + mw["m01"] / a
+            elif extent:
+                cu, cv = x + (w - 1) / 2, y + (h - 1) / 2
             cent.append((cu, cv))
             areas.append(a)
+            if angles is not None:
+                angles.append(_nearest_contour_angle(pix, cu - x, cv - y))
         m = len(found)
         areas_a = np.array(areas, dtype=float)
         return (m, np.array(cent, dtype=float).reshape(m, 2), areas_a,
                 np.array([b[:4] for b in found], dtype=np.int32).reshape(m, 4),
                 areas_a * (4 / math.pi), np.array(major, dtype=float),
-                np.array(minor, dtype=float), np.array(orient, dtype=float))
+                np.array(minor, dtype=float), np.array(orient, dtype=float),
+                np.array(angles, dtype=float) if angles is not None else self._nans[:m])
