@@ -102,6 +102,9 @@ class Model:
     instance_ports: dict = field(default_factory=dict)  # subsystem instance -> port sources
     # conditional subsystem instances: instance path -> Conditional (compiler), outermost first
     conditionals: dict = field(default_factory=dict)
+    # The Simulator whose clocks the blocks read (runtime/run/scheduler.py): the blocks are
+    # one set of objects, so one simulation at a time owns them.
+    simulation: Any = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         self.by_path = {cb.path: cb for cb in self.blocks}

@@ -84,6 +84,13 @@ class Simulator:
         self.rolled_back: list[tuple[int, str]] = []  # (version, the failure), latest last
         self.recorders: dict[str, tuple[list[int], list[Any]]] = {}
         self._log = self._check_log(log or [])
+        owner = model.simulation
+        if owner is not None and owner.started and not owner.stopped:
+            raise GraphError("this model is running in another simulation (its blocks, "
+                             "states and clocks are one set of objects)",
+                             hint="stop that simulation first, or compile the graph again "
+                                  "for two simulations at once")
+        model.simulation = self  # an older, unstarted Simulator of the model is retired
         for cb in model.blocks:
             cb.block._clock = self.clock
         self._lines: dict[str, dict[int, str]] = {}
@@ -250,6 +257,7 @@ class Simulator:
         blocks already started are stopped again before the error is raised."""
         if self.started:
             return
+        self._check_owner()
         self.started = True
         try:
             for cb in self.model.blocks:
@@ -266,6 +274,12 @@ class Simulator:
         except BaseException:
             self._stop_started(report=False)
             raise
+
+    def _check_owner(self) -> None:
+        if self.model.simulation is not self:
+            raise RunError("a newer Simulator of this model has taken its blocks (their "
+                           "clocks and states are its own now); run that one, or compile "
+                           "the graph again for a second simulation")
 
     def stop(self) -> None:
         """Stop every started block once (files flushed, devices released)."""
@@ -345,6 +359,8 @@ class Simulator:
         clock = self.clock
         if clock.stop_requested:
             return 0
+        if self.model.simulation is not self:
+            self._check_owner()
         k = first
         try:
             for k in range(first, first + steps):

@@ -88,3 +88,24 @@ def test_a_bad_stop_time_names_its_line(write_graph):
             as caught:
         compile_file(path)
     assert caught.value.line == 3 and caught.value.file.endswith("bad.yaml")
+
+
+def test_a_newer_simulator_of_the_model_retires_the_older_one(graph):
+    """The blocks are one set of objects: the Simulator made last owns their clocks. The
+    older one, run afterwards, would read the newer one's tick (Block.time, Stop) and
+    share its states; it refuses instead of running wrongly."""
+    from servolink.runtime.api.errors import GraphError
+    from servolink.runtime.run.scheduler import RunError
+
+    model = compile_file(graph)
+    older = Simulator(model)
+    newer = Simulator(model)
+    with pytest.raises(RunError, match="newer Simulator"):
+        older.run(steps=100)
+    assert newer.run(steps=100) == 5  # its own Stop is seen: ticks 0..4
+    running = Simulator(model)
+    running.start()
+    with pytest.raises(GraphError, match="running in another simulation"):
+        Simulator(model)
+    running.stop()
+    assert Simulator(model).run(steps=100) == 5  # a stopped one gives the blocks back
