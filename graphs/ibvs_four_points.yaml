@@ -35,8 +35,7 @@ blocks:
   threshold: {type: Threshold, params: {method: fixed, level: 128, objects: bright}}
   blobs: {type: BlobAnalysis, params: {min_area: 20, max_blobs: 8}}
   dots: {type: PointTracker, params: {n_points: 4, gate_px: 40, prediction: constant_velocity}}
-  normalize: {type: Normalize, params: {px: 840, py: 840, u0: 320, v0: 240,
-                                        resolution: [640, 480]}}
+  normalize: {type: Normalize}        # the target's camera: both default to the review's
   use_measured: {type: Constant, params: {value: $features}}
   features: {type: Switch, params: {criterion: ">=", threshold: 0.5}}
   desired: {type: Constant, params: {value: $s_star}}

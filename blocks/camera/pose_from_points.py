@@ -6,6 +6,8 @@ from servolink.runtime.api.block import Block, In, Out
 from servolink.runtime.api.camera_model import CameraModel, load_for_block
 from servolink.runtime.api.params import Param
 
+from ._intrinsics import PINHOLE, given, pinhole
+
 METHODS = {"iterative": cv2.SOLVEPNP_ITERATIVE, "sqpnp": cv2.SOLVEPNP_SQPNP,
            "ippe": cv2.SOLVEPNP_IPPE, "epnp": cv2.SOLVEPNP_EPNP, "ap3p": cv2.SOLVEPNP_AP3P}
 # the review's four dots, ViSP's order (servoSimuFourPoints2DCamVelocity's point[0..3])
@@ -61,11 +63,13 @@ class PoseFromPoints(Block):
     and ViSP's (x right, y down, z forward, m): cv2's rvec (theta-u) and tvec.
 
     The camera: `camera_file` (OpenCV FileStorage YAML/XML or ROS camera_info, with its
-    distortion), or the pinhole camera of resolution, focal_px (fx = fy) and
-    principal_point, default the review's vpCameraParameters(840, 840, W / 2, H / 2) at
-    640 x 480: principal point (320, 240), the review's u0 = W / 2 (not (W - 1) / 2 =
-    319.5, the centre of the pixel grid, which from_fov cameras use). A camera with skew
-    is refused (cv2.solvePnP does not model it).
+    distortion), or the pinhole camera of ViSP's intrinsics resolution, px, py (default
+    px), u0, v0 (default W / 2, H / 2): Normalize's and PointTargetCamera's parameters
+    (blocks/camera/_intrinsics.py), default the review's vpCameraParameters(840, 840,
+    W / 2, H / 2) at 640 x 480, principal point (320, 240) (not (W - 1) / 2 = 319.5, the
+    centre of the pixel grid, which from_fov cameras use). px != py is fine. Intrinsics
+    set to other than their defaults alongside camera_file are refused (the file replaces
+    them), and so is a camera file with skew (cv2.solvePnP does not model it).
 
     Points left out: rows with a NaN or infinite coordinate, and rows whose `valid` flag
     is false (when connected). With fewer than the method needs left (points_needed: 4;
@@ -129,15 +133,13 @@ class PoseFromPoints(Block):
                           doc="the target's points in its own frame, one row [x, y, z] "
                               "per point (default: the review's four dots)")
     camera_file = Param("str", None, doc="the camera's file (OpenCV FileStorage YAML/XML "
-                                         "or ROS camera_info); replaces resolution, "
-                                         "focal_px, principal_point")
-    resolution = Param("vector", [640, 480], length=2, integer=True, min=1, units="px",
-                       doc="no file: image size [W, H]")
-    focal_px = Param("float", 840.0, min=0.0, strict_min=True, max=1e6, units="px",
-                     doc="no file: focal length, fx = fy (ViSP's px = py)")
-    principal_point = Param("vector", None, length=2, units="px",
-                            doc="no file: [cx, cy] (ViSP's [u0, v0]); default [W / 2, "
-                                "H / 2], the review's")
+                                         "or ROS camera_info); replaces resolution, px, "
+                                         "py, u0, v0")
+    resolution = PINHOLE["resolution"]
+    px = PINHOLE["px"]
+    py = PINHOLE["py"]
+    u0 = PINHOLE["u0"]
+    v0 = PINHOLE["v0"]
     method = Param("choice", "ippe", choices=tuple(METHODS),
                    doc="cv2.solvePnP's method (SOLVEPNP_ITERATIVE, _SQPNP, _IPPE, _EPNP, "
                        "_AP3P)")
@@ -148,6 +150,12 @@ class PoseFromPoints(Block):
                                             "(useExtrinsicGuess, or refine from it)")
 
     def check(self):
+        stray = given(self) if self.camera_file is not None else []
+        if stray:
+            raise self.error(f"{stray[0]} is one of the pinhole camera's intrinsics, which "
+                             "camera_file replaces", param=stray[0],
+                             hint="camera_file alone, or the intrinsics resolution, px, py, "
+                                  "u0, v0 without it")
         points = np.asarray(self.target_points, float)
         if points.ndim != 2 or points.shape[1] != 3:
             raise self.error(f"target_points has rows of {points.shape[-1]} numbers",
@@ -197,10 +205,7 @@ class PoseFromPoints(Block):
                                  "which cv2.solvePnP does not model", param="camera_file",
                                  hint="a camera with skew 0")
             return cam
-        w, h = (int(v) for v in self.resolution)
-        cx, cy = (w / 2.0, h / 2.0) if self.principal_point is None else \
-            (float(c) for c in self.principal_point)
-        return CameraModel(w, h, self.focal_px, self.focal_px, cx, cy, name=self.path)
+        return pinhole(self)
 
     def _usable(self, uv, valid):
         """The rows of the target to use: finite uv, and valid where flags come in."""

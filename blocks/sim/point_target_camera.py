@@ -2,8 +2,8 @@ import math
 
 import numpy as np
 from servolink.runtime.api.block import Block, In, Out
+from servolink.blocks.camera._intrinsics import PINHOLE, pinhole
 from servolink.runtime.api.camera_model import CameraModel
-from servolink.runtime.api.errors import GraphError
 from servolink.runtime.api.params import Param
 
 from .free_camera import checked_pose_input
@@ -53,12 +53,14 @@ class PointTargetCamera(Block):
     """A camera looking at a planar target of round dots: the image, and the true point
     features, of ViSP's four-point visual servoing example.
 
-    The camera is ViSP's (vpCameraParameters px, py, u0, v0; no distortion) as a
-    CameraModel (runtime/api/camera_model.py: from_visp), pixel centres at integers, x
-    right, y down, z forward. The defaults are the review's: 640 x 480, px = py = 840 px,
-    and ViSP's example's principal point (u0, v0) = (W / 2, H / 2) = (320, 240), which is
-    half a pixel right of and below the image's geometric centre ((W - 1) / 2, (H - 1) /
-    2) = (319.5, 239.5) in this pixel convention; give u0, v0 for another camera.
+    The camera is ViSP's (vpCameraParameters resolution, px, py, u0, v0; no distortion)
+    as a CameraModel (runtime/api/camera_model.py: from_visp), pixel centres at integers,
+    x right, y down, z forward: Normalize's and PoseFromPoints' parameters
+    (blocks/camera/_intrinsics.py). The defaults are the review's: 640 x 480, px = py =
+    840 px (py defaults to px), and ViSP's example's principal point (u0, v0) = (W / 2,
+    H / 2) = (320, 240), which is half a pixel right of and below the image's geometric
+    centre ((W - 1) / 2, (H - 1) / 2) = (319.5, 239.5) in this pixel convention; give u0,
+    v0 for another camera.
 
     The target: `points` in the object frame (m; default ViSP's four at (+-0.1, +-0.1,
     0)), each the centre of a disc of dot_radius_m lying parallel to the object's x-y
@@ -104,16 +106,11 @@ class PointTargetCamera(Block):
         Out("visible", "vector", initial=np.zeros(0, bool),
             doc="n: the centre is in front of the camera and inside the image"),
     )
-    resolution = Param("vector", [640, 480], length=2, integer=True, min=8, max=16384,
-                       units="px", doc="image size [W, H]")
-    px = Param("float", 840.0, min=1.0, max=1e6, units="px",
-               doc="focal length along u (ViSP's px)")
-    py = Param("float", 840.0, min=1.0, max=1e6, units="px",
-               doc="focal length along v (ViSP's py)")
-    u0 = Param("float", None, min=-1e5, max=1e5, units="px",
-               doc="principal point column (default W / 2, ViSP's example)")
-    v0 = Param("float", None, min=-1e5, max=1e5, units="px",
-               doc="principal point row (default H / 2, ViSP's example)")
+    resolution = PINHOLE["resolution"]
+    px = PINHOLE["px"]
+    py = PINHOLE["py"]
+    u0 = PINHOLE["u0"]
+    v0 = PINHOLE["v0"]
     points = Param("matrix", _REVIEW_POINTS, min=-1e3, max=1e3, units="m",
                    doc="dot centres in the object frame, one row [X, Y, Z] each")
     dot_radius_m = Param("float", 0.01, min=0.0, strict_min=True, max=10.0, units="m",
@@ -134,13 +131,7 @@ class PointTargetCamera(Block):
                              param="points",
                              hint="one row [X, Y, Z] (m) per dot, in the object frame, "
                                   "e.g. [[-0.1, -0.1, 0], [0.1, -0.1, 0]]")
-        W, H = (int(n) for n in self.resolution)
-        try:
-            self._camera = CameraModel.from_visp(
-                W, H, self.px, self.py, W / 2.0 if self.u0 is None else self.u0,
-                H / 2.0 if self.v0 is None else self.v0)
-        except GraphError as exc:
-            raise self.error(exc.message, param="px", hint=exc.hint) from None
+        self._camera = pinhole(self)
 
     @property
     def camera(self) -> CameraModel:

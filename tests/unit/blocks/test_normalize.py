@@ -41,14 +41,25 @@ def test_the_review_camera_by_hand():
                                 [-third, third]], rtol=0, atol=1e-15)
 
 
-def test_py_and_the_ideal_camera_by_hand():
+def test_no_camera_given_is_the_reviews():
+    block = make_block("Normalize")
+    block.start()
+    assert np.array_equal(block._cam.K(), K_REVIEW) and block._cam.size == (640, 480)
+    assert not block._cam.distorted
+
+
+def test_py_u0_v0_default_and_the_ideal_camera_by_hand():
     block = make_block("Normalize", px=800.0, py=400.0, u0=300.0, v0=200.0)
     np.testing.assert_allclose(normalize(block, [[700.0, 300.0]]), [[0.5, 0.25]],
                                rtol=0, atol=1e-15)
-    # no camera given: today's ideal camera, f = (W / 2) / tan(hfov / 2) at 320 x 240,
-    # 60 deg: f = 160 / tan(30 deg) = 160 sqrt(3), (cx, cy) = (159.5, 119.5)
+    # py defaults to px, (u0, v0) to (W / 2, H / 2)
+    square = make_block("Normalize", px=400.0, resolution=[320, 240])
+    np.testing.assert_allclose(normalize(square, [[360.0, 20.0]]), [[0.5, -0.25]],
+                               rtol=0, atol=1e-15)
+    # hfov_deg: the ideal camera of BallCamera and Project, f = (W / 2) / tan(hfov / 2) at
+    # 320 x 240, 60 deg: f = 160 / tan(30 deg) = 160 sqrt(3), (cx, cy) = (159.5, 119.5)
     f = 160.0 * math.sqrt(3.0)
-    ideal = make_block("Normalize")
+    ideal = make_block("Normalize", resolution=[320, 240], hfov_deg=60.0)
     np.testing.assert_allclose(normalize(ideal, [[159.5 + f, 119.5 - f / 2]]), [[1.0, -0.5]],
                                rtol=0, atol=1e-12)
 
@@ -115,12 +126,21 @@ def test_nan_rows_stay_nan_and_the_others_are_normalized():
 def test_errors_name_the_parameter(tmp_path):
     distorted_camera(tmp_path / "cam.yaml")
     cases = [
-        (dict(camera_file=str(tmp_path / "cam.yaml"), px=840.0, u0=320.0, v0=240.0),
-         "px", "one of camera_file"),
-        (dict(py=840.0), "py", "px, py, u0, v0 together"),
-        (dict(kdu=0.1), "kdu", "px, py, u0, v0 together"),
-        (dict(px=840.0, u0=320.0), "v0", "u0 = 320, v0 = 240"),
-        (dict(px=840.0, u0=320.0, v0=240.0, kud=0.1, kdu=-0.1), "kdu", "not both"),
+        (dict(camera_file=str(tmp_path / "cam.yaml"), calibration="pair.yaml"),
+         "calibration", "one of camera_file"),
+        (dict(camera_file=str(tmp_path / "cam.yaml"), hfov_deg=60.0), "hfov_deg",
+         "hfov_deg (with resolution)"),
+        (dict(camera_file=str(tmp_path / "cam.yaml"), px=800.0), "px",
+         "camera_file alone"),
+        (dict(camera_file=str(tmp_path / "cam.yaml"), resolution=[320, 240]), "resolution",
+         "camera_file alone"),
+        (dict(calibration="pair.yaml", kdu=0.1), "kdu", "calibration alone"),
+        (dict(hfov_deg=60.0, u0=160.0), "u0", "hfov_deg alone"),
+        (dict(hfov_deg=60.0, py=800.0), "py", "hfov_deg alone"),
+        (dict(hfov_deg=60.0, kud=0.1), "kud", "hfov_deg alone"),
+        (dict(resolution=[320, 240], hfov_deg=5e-324), "hfov_deg", "(0, 180)"),
+        (dict(px=0.0), "px", "a number in (0, 1e+06]"),
+        (dict(u0=320.0, v0=240.0, kud=0.1, kdu=-0.1), "kdu", "not both"),
         (dict(camera_file=str(tmp_path / "none.yaml")), "camera_file", "FileStorage"),
     ]
     for params, param, hint in cases:

@@ -287,6 +287,9 @@ def test_use_previous_refines_from_the_last_pose_and_keeps_its_branch():
     (dict(method="sqpnp", refine="none", use_previous=True), "use_previous",
      "never use the last pose"),
     (dict(camera_file="/nonexistent/camera.yaml"), "camera_file", "does not exist"),
+    (dict(camera_file="/nonexistent/camera.yaml", px=800.0), "px", "camera_file replaces"),
+    (dict(camera_file="/nonexistent/camera.yaml", u0=300.0), "u0", "camera_file replaces"),
+    (dict(py=0.0), "py", "(0, 1e+06]"),
 ])
 def test_refusals_name_the_parameter_and_what_is_accepted(params, param, words):
     with pytest.raises(GraphError) as info:
@@ -320,6 +323,15 @@ def test_a_camera_file_with_distortion_is_used(tmp_path):
     uv = cam.project(pc)  # the distorted pixels: OpenCV's model (CameraModel)
     T, rms, _cov, valid = run(pose_block(camera_file=str(path)), uv)[0]
     # 1e-7 px left: VVS works on points undistorted by cv2.undistortPoints' 5 steps
+    assert valid and np.allclose(T, matrix(START), atol=1e-9) and rms < 1e-6
+
+
+def test_px_py_u0_v0_by_hand():
+    # fx != fy and an off-centre principal point: pixels by hand, u = px X / Z + u0
+    px, py, u0, v0 = 800.0, 820.0, 310.0, 250.0
+    pc = DOTS @ rotation(START[3:]).T + START[:3]
+    uv = np.column_stack([px * pc[:, 0] / pc[:, 2] + u0, py * pc[:, 1] / pc[:, 2] + v0])
+    T, rms, _cov, valid = run(pose_block(px=px, py=py, u0=u0, v0=v0), uv)[0]
     assert valid and np.allclose(T, matrix(START), atol=1e-9) and rms < 1e-6
 
 
