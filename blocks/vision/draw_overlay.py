@@ -1,3 +1,4 @@
+import functools
 import math
 
 import cv2
@@ -12,6 +13,9 @@ from ._buffers_and_checks import describe, reuse
 _FIELDS = dict(x=1.0, y=-0.5, z=0.25, x_cm=100.0, y_cm=-50.0, z_cm=25.0, i=0, u=1.0, v=2.0)
 
 
+# A label's text repeats from frame to frame (two decimals of a position that barely
+# moves), and its ink depends on nothing else: measured once per text.
+@functools.lru_cache(maxsize=1024)
 def ink_box(text: str, scale: float, thickness: int) -> tuple[int, int, int, int] | None:
     """The pixels cv2.putText inks for `text` (Hershey simplex, anti-aliased), as an
     inclusive box (left, top, right, bottom) relative to the text origin; None if the text
