@@ -1201,9 +1201,29 @@
       dot.className = "live-dot lost";
       dot.title = "signal stream: reconnecting";
       watch.socket = null;
-      watch.timer = setTimeout(connectWatch, watch.retry);
+      watch.timer = setTimeout(retryWatch, watch.retry);
       watch.retry = Math.min(watch.retry * 2, 5000);
     };
+  }
+
+  // A lost signal stream asks /api/stats before it opens a new WebSocket: after a restart
+  // on this address the old run's secret is refused, and a WebSocket handshake refused
+  // that way is only a console error, never a status the page can read. A fetch's 403
+  // says "a new run" (rejoin() then connects with its secret); a server that does not
+  // answer is pollStats's to follow, which reconnects the stream when it is back.
+  async function retryWatch() {
+    if (state.away) return;
+    try {
+      await api("/api/stats");
+    } catch (exc) {
+      if (exc.status === 403 && /secret/.test(exc.message)) await rejoin();
+      else if (!state.away) {
+        watch.timer = setTimeout(retryWatch, watch.retry);
+        watch.retry = Math.min(watch.retry * 2, 5000);
+      }
+      return;
+    }
+    if (!watch.socket) connectWatch();
   }
 
   function drawScopes() {
