@@ -7,6 +7,8 @@ from servolink.runtime.api.params import Param
 
 _EMPTY2 = np.zeros((0, 2))
 _EXACT_COMPONENT = 8  # larger groups of mutually compatible blobs are matched greedily
+_SMALL = 100  # m n pairs at most: compared on Python floats (_compatible_lists); more on
+#               numpy arrays, which are cheaper from about 10 x 10 blobs on one row
 
 
 class DisparityLocalization(Block):
@@ -244,8 +246,24 @@ class DisparityLocalization(Block):
         self._cy = self.cy if self.cy is not None else (h - 1.0) / 2.0
 
     # -- matching ---------------------------------------------------------------------
-    def _compatible(self, left, right, la, ra):
-        """Boolean (M, N) compatibility, cost (M, N) and disparity (M, N)."""
+    # One rule, two representations: _compatible_arrays (numpy, for many pairs) and
+    # _compatible_lists (Python floats pair by pair, for the usual few blobs -- 5 x 5 in
+    # the thesis scene -- where numpy's per-call overhead on tiny arrays would be most of
+    # the work). Both list the same compatible pairs with the same values bit for bit
+    # (the same IEEE operations in the same order; the logarithm is numpy's in both), and
+    # everything after them -- _assign, _uncross, the invalid rows, the triangulation
+    # formula -- is one code for either.
+    def _compatible(self, left, right, la, ra, left_rows, right_rows):
+        """The compatible pairs (i, j), row-major; the valid candidates among them (d > 0,
+        d <= max_disparity_px), row-major; their cost and their disparity d = u_l - u_r
+        as dicts by (i, j). left/right: (M, 2)/(N, 2) arrays, left_rows/right_rows the
+        same as lists."""
+        if len(left_rows) * len(right_rows) <= _SMALL:
+            return self._compatible_lists(left_rows, right_rows, la, ra)
+        return self._compatible_arrays(left, right, la, ra)
+
+    def _compatible_arrays(self, left, right, la, ra):
+        """_compatible on numpy (M, N) arrays."""
         dv = np.abs(left[:, 1][:, None] - right[:, 1][None, :])
         disparity = left[:, 0][:, None] - right[:, 0][None, :]
         tol = self.epipolar_tol_px
@@ -263,8 +281,64 @@ class DisparityLocalization(Block):
             ok &= ratio <= self.area_ratio_max
             with np.errstate(divide="ignore"):
                 cost = cost + np.log(ratio) / math.log(self.area_ratio_max)
-        cost[~ok] = np.inf
-        return ok, cost, disparity
+        good = disparity > 0
+        if self.max_disparity_px is not None:
+            good &= disparity <= self.max_disparity_px
+        rows, cols = ok.nonzero()
+        pairs = list(zip(rows.tolist(), cols.tolist()))
+        valid = [p for p, g in zip(pairs, good[rows, cols].tolist()) if g]
+        return (pairs, valid, dict(zip(pairs, cost[rows, cols].tolist())),
+                dict(zip(pairs, disparity[rows, cols].tolist())))
+
+    def _compatible_lists(self, left, right, la, ra):
+        """_compatible_arrays pair by pair on Python floats. Per element numpy computes
+        dv = |v_l - v_r|, d = u_l - u_r, dv / max(tol, 1e-9); the area ratio
+        np.maximum / np.minimum (NaN if either area is NaN), any non-finite ratio (an area
+        0, inf or NaN) inf; cost + np.log(ratio) / ln(area_ratio_max). Python's float
+        operations are the same IEEE ones; np.minimum/np.maximum's NaN propagation and
+        x / 0 are spelled out (_area_ratio), and the logarithm is np.log's, called once
+        on the compatible pairs' ratios: math.log can differ from it by an ulp, which
+        could flip a near tie between two assignments' total costs, while np.log gives
+        an element the same bits in a 1-D list as in the (M, N) array (one contiguous
+        float64 loop either way, SIMD or not, each element on its own)."""
+        tol = self.epipolar_tol_px
+        scale = max(tol, 1e-9)
+        dmax = self.max_disparity_px
+        inf = math.inf
+        areas = la is not None and ra is not None
+        if areas:
+            la, ra, rmax = la.tolist(), ra.tolist(), self.area_ratio_max
+        rv = [v for _u, v in right]
+        pairs, valid, costs, disparity, ratios = [], [], [], [], []
+        for i, (ul, vl) in enumerate(left):
+            for j, vr in enumerate(rv):
+                dv = abs(vl - vr)
+                if not dv <= tol:  # the usual case (NaN included)
+                    continue
+                if areas:
+                    a, b = la[i], ra[j]
+                    if 0.0 < a < inf and 0.0 < b < inf:  # the usual case
+                        ratio = a / b if a >= b else b / a
+                    else:
+                        ratio = _area_ratio(a, b)
+                    if not ratio <= rmax:
+                        continue
+                    ratios.append(ratio)
+                d = ul - right[j][0]
+                pairs.append((i, j))
+                if d > 0 and (dmax is None or d <= dmax):
+                    valid.append((i, j))
+                costs.append(dv / scale)
+                disparity.append(d)
+        if ratios:
+            if min(ratios) > 0.0:
+                logs = np.log(ratios).tolist()
+            else:  # a negative area: log(0) = -inf unwarned, as _compatible_arrays
+                with np.errstate(divide="ignore"):
+                    logs = np.log(ratios).tolist()
+            scale = math.log(self.area_ratio_max)
+            costs = [c + lg / scale for c, lg in zip(costs, logs)]
+        return pairs, valid, dict(zip(pairs, costs)), dict(zip(pairs, disparity))
 
     def output(self, left_centroids, right_centroids, left_areas=None, right_areas=None):
         left, right = self._rectify_blobs(_blobs(left_centroids), _blobs(right_centroids))
@@ -275,50 +349,69 @@ class DisparityLocalization(Block):
             raise self.error(f"left_areas has {len(la)} entries for {m} left centroids")
         if ra is not None and len(ra) != n:
             raise self.error(f"right_areas has {len(ra)} entries for {n} right centroids")
-        partner = np.full(m, -1, dtype=int)
-        disp_out = np.full(m, np.nan)
-        xyz = np.full((m, 3), np.nan)
-        valid = np.zeros(m, dtype=bool)
+        partner = [-1] * m
+        disp_out = [math.nan] * m
         pairs = []
         if m and n:
-            ok, cost, disparity = self._compatible(left, right, la, ra)
-            good = ok & (disparity > 0)
-            if self.max_disparity_px is not None:
-                good &= disparity <= self.max_disparity_px
-            pairs = _assign(good, cost)
-            pairs = _uncross(pairs, good, left, right, self.epipolar_tol_px)
+            lrows, rrows = left.tolist(), right.tolist()
+            compatible, good, cost, disparity = self._compatible(left, right, la, ra,
+                                                                 lrows, rrows)
+            pairs = _uncross(_assign(good, cost), good, lrows, rrows, self.epipolar_tol_px)
             for i, j in pairs:
                 partner[i] = j
-                valid[i] = True
-            if len(pairs) < m:
+            if len(pairs) < m and len(compatible) > len(good):
                 # Unmatched left blobs with a compatible right blob at d <= 0: invalid rows.
-                rest = ok & ~good
-                rest[partner >= 0, :] = False
-                rest[:, partner[partner >= 0]] = False
+                taken, good = {j for _i, j in pairs}, set(good)
+                rest = [(i, j) for i, j in compatible
+                        if partner[i] < 0 and j not in taken and (i, j) not in good]
                 for i, j in _assign(rest, cost):
                     partner[i] = j
-            has = partner >= 0
-            disp_out[has] = disparity[has.nonzero()[0], partner[has]]
+            for i, j in enumerate(partner):
+                if j >= 0:
+                    disp_out[i] = disparity[i, j]
+        valid = [False] * m
+        for i, _j in pairs:
+            valid[i] = True
+        valid, partner = np.array(valid, dtype=bool), np.array(partner, dtype=int)
+        if pairs and m * n <= _SMALL and getattr(self, "_stereo", None) is None:
+            # a few pairs in the parallel rig: the formula on floats, pair by pair
+            flat, rig = [math.nan] * (3 * m), self._rig()
+            for i, j in pairs:
+                (ul, vl), (ur, vr) = lrows[i], rrows[j]
+                flat[3 * i:3 * i + 3] = _parallel_point(ul, vl, ur, vr, *rig, math.sqrt)
+            xyz = np.array(flat, dtype=float).reshape(m, 3)
+        else:
+            xyz = np.full((m, 3), np.nan)
             if pairs:
                 rows = valid.nonzero()[0]
                 ul, vl = left[rows, 0], left[rows, 1]
                 ur, vr = right[partner[rows], 0], right[partner[rows], 1]
                 self._triangulate(ul, vl, ur, vr, xyz, rows, partner[rows])
-        return xyz, disp_out, len(pairs), valid, partner
+        return xyz, np.array(disp_out, dtype=float), len(pairs), valid, partner
+
+    def _rig(self):
+        """The parallel rig's f, b, cx, cy and sphere radius (_parallel_point)."""
+        return self._f, self.baseline_m, self._cx, self._cy, self.object_radius_m
 
     def _triangulate(self, ul, vl, ur, vr, xyz, rows, right_rows=None):
         """Write the positions of the pairs into xyz[rows]."""
-        f, b = self._f, self.baseline_m
-        d = ul - ur
-        x = f * b / d
-        y = -((ul + ur) / 2.0 - self._cx) * x / f
-        z = -((vl + vr) / 2.0 - self._cy) * x / f
-        r = self.object_radius_m
-        if r > 0:
-            x = (x + np.sqrt(x * x + 4.0 * r * r)) / 2.0
+        x, y, z = _parallel_point(ul, vl, ur, vr, *self._rig(), np.sqrt)
         xyz[rows, 0] = x
         xyz[rows, 1] = y
         xyz[rows, 2] = z
+
+
+def _parallel_point(ul, vl, ur, vr, f, b, cx, cy, r, sqrt):
+    """(x, y, z) of pairs in the parallel rig (focal length f, baseline b, principal point
+    (cx, cy), sphere radius r), of Python floats (sqrt = math.sqrt) or numpy arrays
+    (np.sqrt) alike: the same IEEE operations in the same order, so the same bits."""
+    d = ul - ur
+    x = f * b / d
+    y = -((ul + ur) / 2.0 - cx) * x / f
+    z = -((vl + vr) / 2.0 - cy) * x / f
+    if r > 0:
+        x = (x + sqrt(x * x + 4.0 * r * r)) / 2.0
+    return x, y, z
 
 
 def _rectify_rays(xy, R, P):
@@ -340,38 +433,60 @@ def _blobs(value):
     return arr.reshape(-1, 2)
 
 
+def _area_ratio(a, b):
+    """max(a, b) / min(a, b) of two areas as np.maximum, np.minimum and numpy's division
+    give it, a non-finite ratio (an area 0, inf or NaN) as inf (_compatible_arrays)."""
+    if a != a or b != b:  # np.maximum / np.minimum propagate NaN: the ratio is NaN
+        return math.inf
+    hi, lo = (a, b) if a >= b else (b, a)
+    if lo == 0.0:  # numpy: +-inf or NaN
+        return math.inf
+    ratio = hi / lo
+    return ratio if math.isfinite(ratio) else math.inf
+
+
+def _candidates(ok):
+    """The matching's interface: the candidate pairs (i, j), row-major, of a boolean
+    (M, N) numpy matrix, or such a list as it is; cost[i, j] is a numpy matrix's or a
+    dict's by (i, j)."""
+    if isinstance(ok, np.ndarray):
+        rows, cols = ok.nonzero()
+        return list(zip(rows.tolist(), cols.tolist()))
+    return ok
+
+
 def _assign(ok, cost):
-    """One-to-one pairs (i, j) with ok[i, j]: the most pairs, then the least total cost."""
-    pairs = []
-    rows, cols = ok.nonzero()
-    if not len(rows):
-        return pairs
-    rows_l, cols_l = rows.tolist(), cols.tolist()
-    if len(set(rows_l)) == len(rows_l) and len(set(cols_l)) == len(cols_l):
+    """One-to-one pairs (i, j) among the candidates ok (_candidates): the most pairs, then
+    the least total cost."""
+    edges = _candidates(ok)
+    by_left, by_right = {}, {}
+    for i, j in edges:
+        by_left.setdefault(i, []).append(j)
+        by_right.setdefault(j, []).append(i)
+    if len(by_left) == len(edges) == len(by_right):
         # The usual case: no blob has a second candidate, so every candidate pair is a
-        # group of its own and is taken (nonzero() lists them sorted by row).
-        return list(zip(rows_l, cols_l))
-    # Connected components of the bipartite compatibility graph: usually tiny.
-    m, n = ok.shape
-    parent = list(range(m + n))
-
-    def find(a):
-        while parent[a] != a:
-            parent[a] = parent[parent[a]]
-            a = parent[a]
-        return a
-
-    for i, j in zip(rows_l, cols_l):
-        ra, rb = find(i), find(m + j)
-        if ra != rb:
-            parent[max(ra, rb)] = min(ra, rb)
-    groups = {}
-    for i in set(rows_l):
-        groups.setdefault(find(i), ([], []))[0].append(i)
-    for j in set(cols_l):
-        groups.setdefault(find(m + j), ([], []))[1].append(j)
-    for key in sorted(groups):
-        li, rj = sorted(groups[key][0]), sorted(groups[key][1])
+        # group of its own and is taken (edges are listed sorted by row).
+        return list(edges)
+    # Connected components of the bipartite compatibility graph: usually tiny. A pair
+    # whose blobs have no other candidate is a group of its own, taken as it is.
+    ok, pairs, done = set(edges), [], set()
+    for start, js in by_left.items():
+        if start in done:
+            continue
+        if len(js) == 1 and len(by_right[js[0]]) == 1:
+            pairs.append((start, js[0]))
+            continue
+        li, rj, todo = {start}, set(), [start]
+        while todo:
+            for j in by_left[todo.pop()]:
+                if j not in rj:
+                    rj.add(j)
+                    for i in by_right[j]:
+                        if i not in li:
+                            li.add(i)
+                            todo.append(i)
+        done |= li
+        li, rj = sorted(li), sorted(rj)
         if len(li) <= _EXACT_COMPONENT and len(rj) <= _EXACT_COMPONENT:
             pairs += _assign_exact(li, rj, ok, cost)
         else:
@@ -380,21 +495,23 @@ def _assign(ok, cost):
 
 
 def _assign_exact(li, rj, ok, cost):
-    memo = {}
+    """ok: the set of candidate pairs (i, j)."""
+    options = [[(1 << b, (i, j), float(cost[i, j])) for b, j in enumerate(rj) if (i, j) in ok]
+               for i in li]
+    last, memo = len(li), {}
 
     def best(k, used):
         """(-pairs, cost, chosen) for left blobs li[k:], right blobs in `used` taken."""
-        if k == len(li):
+        if k == last:
             return (0, 0.0, ())
-        key = (k, used)
+        key = (used << 4) | k  # k <= _EXACT_COMPONENT < 16
         if key in memo:
             return memo[key]
         result = best(k + 1, used)  # leave li[k] unmatched
-        i = li[k]
-        for b, j in enumerate(rj):
-            if not used & (1 << b) and ok[i, j]:
-                sub = best(k + 1, used | (1 << b))
-                cand = (sub[0] - 1, sub[1] + float(cost[i, j]), ((i, j),) + sub[2])
+        for bit, pair, c in options[k]:
+            if not used & bit:
+                sub = best(k + 1, used | bit)
+                cand = (sub[0] - 1, sub[1] + c, (pair,) + sub[2])
                 if cand[:2] < result[:2]:
                     result = cand
         memo[key] = result
@@ -404,7 +521,7 @@ def _assign_exact(li, rj, ok, cost):
 
 
 def _assign_greedy(li, rj, ok, cost):
-    cand = sorted((float(cost[i, j]), i, j) for i in li for j in rj if ok[i, j])
+    cand = sorted((float(cost[i, j]), i, j) for i in li for j in rj if (i, j) in ok)
     taken_l, taken_r, pairs = set(), set(), []
     for _c, i, j in cand:
         if i not in taken_l and j not in taken_r:
@@ -415,19 +532,20 @@ def _assign_greedy(li, rj, ok, cost):
 
 
 def _uncross(pairs, good, left, right, tol):
-    """Swap partners of two pairs on the same rows whose left and right orders differ."""
-    if len(pairs) < 2 or good.sum() == len(pairs):
+    """Swap partners of two pairs on the same rows whose left and right orders differ.
+    good: the valid candidate pairs (i, j); left, right: rows [u, v]."""
+    if len(pairs) < 2 or len(good) == len(pairs):
         return pairs  # a swap needs a second candidate of some blob (sorted already)
-    pairs = list(pairs)
+    pairs, good = list(pairs), set(good)
     for _round in range(len(pairs) ** 2 + 1):
         swapped = False
         for a in range(len(pairs)):
             for c in range(a + 1, len(pairs)):
                 (i, j), (k, m) = pairs[a], pairs[c]
-                if abs(left[i, 1] - left[k, 1]) > tol:
+                if abs(left[i][1] - left[k][1]) > tol:
                     continue
-                crossed = (left[i, 0] - left[k, 0]) * (right[j, 0] - right[m, 0]) < 0
-                if crossed and good[i, m] and good[k, j]:
+                crossed = (left[i][0] - left[k][0]) * (right[j][0] - right[m][0]) < 0
+                if crossed and (i, m) in good and (k, j) in good:
                     pairs[a], pairs[c] = (i, m), (k, j)
                     swapped = True
         if not swapped:
