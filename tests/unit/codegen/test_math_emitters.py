@@ -17,13 +17,12 @@ import yaml
 
 from servolink.blocks.math.math_function import ONE_INPUT, TWO_INPUTS
 from servolink.blocks.math.trigonometric import ANGLE_IN, ANGLE_OUT, HYPERBOLIC
-from servolink.codegen.build import build_shared
 from servolink.codegen.extract import extract
 from servolink.codegen.model_c import generate
 from servolink.codegen.native import NativeModel
 from servolink.runtime.api.errors import GraphError
-from servolink.runtime.build.compiler import compile_file
-from servolink.runtime.run.scheduler import Simulator
+
+from .back_to_back import export_graph, python_outputs, top_graph
 
 
 def same(a: float, b: float) -> bool:
@@ -116,32 +115,9 @@ def dut_graph() -> str:
                            "blocks": blocks, "links": links}, sort_keys=False)
 
 
-TOP = """
-servolink: 1
-rate: 0.1
-blocks:
-  ka: {type: Constant, rate: 0.1, params: {value: 0.0}}
-  kb: {type: Constant, rate: 0.1, params: {value: 0.0}}
-  dut: {subsystem: dut.yaml}
-links:
-  - ka.y -> dut.a
-  - kb.y -> dut.b
-"""
-
-
-def export_graph(folder, dut_text):
-    (folder / "dut.yaml").write_text(dut_text)
-    top = folder / "top.yaml"
-    top.write_text(textwrap.dedent(TOP).lstrip("\n"))
-    sub = extract(str(top), "dut")
-    code = generate(sub)
-    return {"top": str(top), "sub": sub, "code": code,
-            "lib": build_shared(code, str(folder / "build"))}
-
-
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory):
-    return export_graph(tmp_path_factory.mktemp("math_emitters"), dut_graph())
+    return export_graph(tmp_path_factory.mktemp("math_emitters"), dut_graph(), ("a", "b"))
 
 
 POLY_DUT = """
@@ -156,28 +132,14 @@ links:
 """
 
 
-def python_outputs(exported, changes=None):
-    """{outport: [value per tick]}: the simulation with a, b staged before each tick;
-    changes: {tick: {python parameter name: value}} staged too."""
-    sub = exported["sub"]
-    signals = sub.model.signals
-    outputs = {p.name: signals[p.slot].name for p in sub.outputs}
-    sim = Simulator(compile_file(exported["top"]), log=sorted(set(outputs.values())))
-    sim.start()
-    try:
-        for k in range(TICKS):
-            staged = {"ka.value": A_TICKS[k], "kb.value": B_TICKS[k]}
-            staged.update((changes or {}).get(k, {}))
-            sim.stage(staged)
-            sim.advance(1)
-    finally:
-        sim.stop()
-    rec = {name: dict(zip(*sim.recorders[name])) for name in outputs.values()}
-    return {port: [rec[signal][k] for k in range(TICKS)] for port, signal in outputs.items()}
+def staged_inputs(changes=None):
+    """What is staged before each tick: a and b, and changes {tick: {name: value}}."""
+    return [{"ka.value": A_TICKS[k], "kb.value": B_TICKS[k]} | (changes or {}).get(k, {})
+            for k in range(TICKS)]
 
 
 def test_every_math_function_bit_identical_in_c_at_the_domain_edges(exported):
-    python = python_outputs(exported)
+    python = python_outputs(exported, staged_inputs())
     sub, code = exported["sub"], exported["code"]
     nm = NativeModel(code, exported["lib"])
     nm.initialize()
@@ -213,9 +175,9 @@ def test_mod_rem_sign_helpers_written_once(exported):
 def test_polynomial_coefficients_tuned_mid_run_in_both(tmp_path):
     """The coefficients are C parameters (element by element); a change at tick 30 gives
     the same values in both from there on."""
-    exported = export_graph(tmp_path, textwrap.dedent(POLY_DUT).lstrip("\n"))
+    exported = export_graph(tmp_path, textwrap.dedent(POLY_DUT).lstrip("\n"), ("a", "b"))
     new = [2.0, 0.25, -1.0]
-    python = python_outputs(exported, {30: {"dut/poly.coefficients": new}})
+    python = python_outputs(exported, staged_inputs({30: {"dut/poly.coefficients": new}}))
     nm = NativeModel(exported["code"], exported["lib"])
     nm.initialize()
     changed = 0
@@ -244,7 +206,7 @@ def export_single(tmp_path, block, inputs=("a", "b"), muxes=None):
         dut["links"].append(f"mux_{port}.y -> blk.{port}")
         dut["links"] += [f"a -> mux_{port}.u{i}" for i in range(1, count + 1)]
     (tmp_path / "dut.yaml").write_text(yaml.safe_dump(dut, sort_keys=False))
-    (tmp_path / "top.yaml").write_text(textwrap.dedent(TOP).lstrip("\n"))
+    (tmp_path / "top.yaml").write_text(top_graph(("a", "b")))
     return generate(extract(str(tmp_path / "top.yaml"), "dut"))
 
 

@@ -18,13 +18,9 @@ import textwrap
 import numpy as np
 import pytest
 
-from servolink.codegen.build import build_shared
-from servolink.codegen.extract import extract
-from servolink.codegen.model_c import generate
 from servolink.codegen.native import NativeModel
-from servolink.runtime.build.compiler import compile_file
-from servolink.runtime.run.scheduler import Simulator
 
+from .back_to_back import export_graph, python_outputs
 from .test_emitters import same
 
 # Three segments: two halves of the image with their own degrees (the second's Y in the
@@ -95,24 +91,7 @@ links:
   - stv.limited -> lv
 """
 
-TOP = """
-servolink: 1
-rate: 0.1
-blocks:
-  ka: {type: Constant, rate: 0.1, params: {value: 0.0}}
-  kb: {type: Constant, rate: 0.1, params: {value: 0.0}}
-  kc: {type: Constant, rate: 0.1, params: {value: 0.0}}
-  kd: {type: Constant, rate: 0.1, params: {value: 0.0}}
-  kw: {type: Constant, rate: 0.1, params: {value: 0.0}}
-  dut: {subsystem: dut.yaml}
-links:
-  - ka.y -> dut.a
-  - kb.y -> dut.b
-  - kc.y -> dut.c
-  - kd.y -> dut.d
-  - kw.y -> dut.w
-"""
-
+INPORTS = ("a", "b", "c", "d", "w")
 TICKS = 600
 CHANGE_AT = 300
 # Python names -> values (a nested list per segment); the C side sets them flat
@@ -158,34 +137,14 @@ def inputs(seed: int = 4):
 
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("scara_maps")
-    (folder / "dut.yaml").write_text(textwrap.dedent(DUT).lstrip("\n"))
-    top = folder / "top.yaml"
-    top.write_text(textwrap.dedent(TOP).lstrip("\n"))
-    sub = extract(str(top), "dut")
-    code = generate(sub)
-    return {"top": str(top), "sub": sub, "code": code,
-            "lib": build_shared(code, str(folder / "build"))}
+    return export_graph(tmp_path_factory.mktemp("scara_maps"),
+                        textwrap.dedent(DUT).lstrip("\n"), INPORTS)
 
 
-def python_outputs(exported, values, changes=None):
-    """{outport: [value per tick]}: the simulation with the inputs staged before each tick."""
-    sub = exported["sub"]
-    signals = sub.model.signals
-    outputs = {p.name: signals[p.slot].name for p in sub.outputs}
-    sim = Simulator(compile_file(exported["top"]), log=sorted(set(outputs.values())))
-    sim.start()
-    try:
-        for k in range(TICKS):
-            staged = {f"k{name}.value": values[name][k] for name in values}
-            if changes and k == CHANGE_AT:
-                staged.update(changes)
-            sim.stage(staged)
-            sim.advance(1)
-    finally:
-        sim.stop()
-    rec = {name: dict(zip(*sim.recorders[name])) for name in outputs.values()}
-    return {port: [rec[signal][k] for k in range(TICKS)] for port, signal in outputs.items()}
+def staged_inputs(values, changes=None):
+    """What is staged before each tick: the inputs' values, and changes at CHANGE_AT."""
+    return [{f"k{name}.value": values[name][k] for name in values}
+            | (changes if changes and k == CHANGE_AT else {}) for k in range(TICKS)]
 
 
 def c_outputs(exported, values, changes=None):
@@ -231,7 +190,7 @@ def compare(exported, python, c):
 def test_python_and_c_bit_identical(exported, tuned):
     values = inputs()
     changes = CHANGES if tuned else None
-    python = python_outputs(exported, values, changes)
+    python = python_outputs(exported, staged_inputs(values, changes))
     c = c_outputs(exported, values, changes)
     widths = {p.name: p.width for p in exported["sub"].outputs}
     assert widths["xv"] == widths["sv"] == widths["zv"] == widths["lv"] == 3
