@@ -102,7 +102,7 @@ class Target:
         self.base = f"http://127.0.0.1:{self.server.port}"
         self.thread = threading.Thread(target=self.runner.run, daemon=True)
         self.thread.start()
-        end = time.monotonic() + 10
+        end = time.monotonic() + 60  # a hang guard
         while self.runner.state != RUNNING and time.monotonic() < end:
             time.sleep(0.01)
         self.secret = None

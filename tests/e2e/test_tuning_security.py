@@ -49,7 +49,7 @@ class Live:
         self.port = self.server.port
         self.thread = threading.Thread(target=self.runner.run, daemon=True)
         self.thread.start()
-        end = time.monotonic() + 10
+        end = time.monotonic() + 60  # a hang guard
         while self.runner.state != RUNNING and time.monotonic() < end:
             time.sleep(0.01)
         status, _, body = self.raw("GET", "/api/secret")

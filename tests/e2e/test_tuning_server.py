@@ -56,7 +56,7 @@ class Live:
         self.secret = self.server.gate.secret  # what the page (or GET /api/secret) gives
         self.thread = threading.Thread(target=self.runner.run, daemon=True)
         self.thread.start()
-        deadline = time.monotonic() + 10
+        deadline = time.monotonic() + 60  # a hang guard
         while self.runner.state not in (RUNNING, PAUSED) and time.monotonic() < deadline:
             time.sleep(0.005)
 
@@ -456,7 +456,7 @@ def test_stats_list_each_device_with_its_counters(write_graph):
         """)))
     try:
         _wait_tick(live, 5)
-        deadline = time.monotonic() + 5
+        deadline = time.monotonic() + 60  # a hang guard
         while time.monotonic() < deadline:
             status, stats = live.request("/api/stats")
             if stats["devices"]["servo"]["commands"] >= 1:

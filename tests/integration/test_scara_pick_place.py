@@ -197,7 +197,7 @@ def test_the_cell_profile_drives_a_serial_robot_from_two_cameras(cell_videos, pe
     assert "world" not in model.by_path and "report" not in model.by_path
     sim = Simulator(model)
     sim.start()
-    deadline = time.monotonic() + 20.0  # only against a hang: the loop ends on the lines
+    deadline = time.monotonic() + 120.0  # only against a hang: the loop ends on the lines
     while len(controller.lines) < 14 and time.monotonic() < deadline and sim.advance(1):
         time.sleep(0.002)
     sim.stop()

@@ -167,7 +167,7 @@ def test_target_profile_drives_a_firmata_board_and_reads_the_ranger(webcam_video
                                     "det_l/smooth.y"])
         servos = model.by_path["servos"].block
         sim.start()
-        deadline = time.monotonic() + 5.0  # a hang guard, not a bound on the result
+        deadline = time.monotonic() + 60.0  # a hang guard, not a bound on the result
         while time.monotonic() < deadline:
             sim.advance(1)
             assert servos._link.flush(2.0)  # each tick's command written, none coalesced

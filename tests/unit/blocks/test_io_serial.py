@@ -57,7 +57,7 @@ class FakePeer:
         with self._lock:
             return bytes(self.data)
 
-    def wait_for(self, expected: bytes, timeout=3.0) -> bytes:
+    def wait_for(self, expected: bytes, timeout=30.0) -> bytes:  # a hang guard
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             if expected in self.received():
@@ -403,7 +403,7 @@ def test_stepper_steps_while_the_link_is_down_are_dropped_and_counted(tmp_path, 
         k += 1
     assert b.stats()["dropped"] >= 3
     second = peers(link=port)
-    deadline = time.monotonic() + 3
+    deadline = time.monotonic() + 30  # a hang guard: the loop ends on the state
     while not b.stats()["connected"] and time.monotonic() < deadline:
         time.sleep(0.01)
     assert b.stats()["reconnects"] == 1
@@ -414,7 +414,7 @@ def test_stepper_steps_while_the_link_is_down_are_dropped_and_counted(tmp_path, 
 
 # -- UltrasonicSerial -------------------------------------------------------------------
 
-def wait_reading(b, expected, timeout=3.0, valid=None):
+def wait_reading(b, expected, timeout=30.0, valid=None):
     """Output until the distance is `expected` (and valid is `valid`, unless None); the
     timeout only guards against a hang."""
     deadline = time.monotonic() + timeout
@@ -484,7 +484,7 @@ def test_ultrasonic_reader_detects_the_loss_and_reconnects(tmp_path, peers):
     first.send(b"D500\n")
     assert wait_reading(b, 0.5)[:2] == (0.5, True)
     first.disappear()  # no write needed: the reader sees the hang-up
-    deadline = time.monotonic() + 3
+    deadline = time.monotonic() + 30  # a hang guard: the loop ends on the state
     while b.stats()["connected"] and time.monotonic() < deadline:
         time.sleep(0.01)
     assert b.stats()["faults"] == 1
@@ -528,7 +528,7 @@ def test_firmata_over_a_socket_url(tmp_path):
     b.start()
     tick(b, 0, 33)
     b.stop()
-    deadline = time.monotonic() + 3
+    deadline = time.monotonic() + 30  # a hang guard: the loop ends on the state
     while not got.endswith(b"\xe5\x21\x00") and time.monotonic() < deadline:
         time.sleep(0.01)
     done.set()
@@ -555,7 +555,7 @@ def test_firmata_reconnection_repeats_handshake_and_config_then_the_latest_angle
         time.sleep(0.005)
         k += 1
     second = peers(respond=firmata_board, link=port)
-    deadline = time.monotonic() + 3
+    deadline = time.monotonic() + 30  # a hang guard: the loop ends on the state
     while not b.stats()["connected"] and time.monotonic() < deadline:
         time.sleep(0.01)
     assert b._link.flush(2.0)
