@@ -196,9 +196,6 @@ class BlobAnalysis(Block):
     def _derive(self):
         e = self.edge_px
         self._ring = np.ones((2 * e + 1, 2 * e + 1), np.uint8)
-        # contour_angles off: views of one read-only array, cheaper than a new one a tick
-        self._nans = np.full(self.max_blobs, math.nan)
-        self._nans.setflags(write=False)
 
     def params_changed(self, names):
         self._derive()
@@ -397,4 +394,4 @@ class BlobAnalysis(Block):
                 np.array([b[:4] for b in found], dtype=np.int32).reshape(m, 4),
                 areas_a * (4 / math.pi), np.array(major, dtype=float),
                 np.array(minor, dtype=float), np.array(orient, dtype=float),
-                np.array(angles, dtype=float) if angles is not None else self._nans[:m])
+                np.array(angles, dtype=float) if angles is not None else np.full(m, math.nan))

@@ -335,6 +335,11 @@ def test_sort_orders_and_max_blobs_truncation(method, order, expected):
         cut = blobs(mask, order=order, method=method, max_blobs=n)
         assert cut["count"] == n and cut["bboxes"].tolist() == expected[:n]
         assert len(cut["centroids"]) == len(cut["areas"]) == n
+    # a bound above any image's blob count is no limit, and costs nothing: nothing is
+    # sized by it (a tuning fuzz once drew 2**62, which an array sized by it refused)
+    for n in (4, 10**6, 2**62):
+        assert blobs(mask, order=order, method=method, max_blobs=n)["bboxes"].tolist() == \
+            expected
 
 
 def test_exclude_border_drops_touching_blobs():
