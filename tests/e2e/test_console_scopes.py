@@ -118,9 +118,12 @@ def test_a_discrete_signal_is_drawn_as_steps(page):
     blue = np.abs(lane - BLUE).sum(axis=2) < 90
     extents = [np.ptp(np.nonzero(col)[0]) for col in blue.T if col.any()]
     assert len(extents) > 100  # the series crosses the plot
-    # (the y range holds at most the three values of the window and the span before it:
-    # one step is at least 0.84 / 2 of the plot)
-    assert max(extents) > 0.3 * lane.shape[0], max(extents)
+    # The y range holds the values of the window and of one span before it: 2.1 to 3.2 s
+    # of a counter stepping once a second, so up to four values and a step of at least
+    # 0.84 / 3 of the plot (about 28 px; the colour test trims its anti-aliased ends, 22 px
+    # seen). A line from sample to sample would put a step's height over about 50 columns,
+    # 1 px each.
+    assert max(extents) > 0.15 * lane.shape[0], max(extents)
     # and holds its value in between: most columns are a flat line (a few pixels)
     assert np.median(extents) <= 3
 
